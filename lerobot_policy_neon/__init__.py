@@ -1,0 +1,11 @@
+"""Neon: a LeRobot policy plugin for the Unitree G1 (policy type `neon`).
+
+Importing this package registers the `neon` policy config and Neon's processor steps. It stays
+light: every LeRobot CLI imports it at start-up, so models load only when a policy is built.
+"""
+
+from .configuration_neon import NeonConfig
+from .processor_neon import NeonTaskProcessorStep
+
+__all__ = ["NeonConfig", "NeonTaskProcessorStep"]
+__version__ = "0.2.0"

@@ -1,0 +1,24 @@
+"""The `neon` command: what Neon adds to LeRobot's own CLIs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="neon", description="Neon: a G1 VLA policy plugin for LeRobot")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="record, train and evaluate the CPU preset end to end")
+    demo.add_argument("--out", default="outputs/demo", help="working folder (datasets, checkpoints, eval)")
+    demo.add_argument("--steps", type=int, default=None, help="training steps (default: the demo's budget)")
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "demo":
+        from .demo import run_demo
+
+        return run_demo(args.out, steps=args.steps, extra=rest)
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

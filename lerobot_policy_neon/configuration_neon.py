@@ -1,0 +1,191 @@
+"""NeonConfig: the `neon` policy type for `lerobot-train --policy.type=neon`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.configs.types import FeatureType
+from lerobot.optim import AdamWConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from .g1.embodiment import CONTROL_MODES
+
+HEAD_TYPES = ("golf",)
+CONDITIONING = ("xattn", "pool")
+BACKBONE_FAMILIES = ("torchvision", "qwen2_5_vl")
+BACKBONE_DTYPES = ("float32", "bfloat16", "float16")
+
+
+def _choice(field_name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(f"NeonConfig.{field_name}={value!r} is not allowed; expected one of {list(allowed)}")
+
+
+def _positive(field_name: str, value) -> None:
+    if not isinstance(value, int) or value < 1:
+        raise ValueError(f"NeonConfig.{field_name}={value!r} must be a positive integer")
+
+
+@PreTrainedConfig.register_subclass("neon")
+@dataclass
+class NeonConfig(PreTrainedConfig):
+    """Frozen video/vision-language backbone + small trainable action decoder for the Unitree G1.
+
+    `backbone` names the foundation model: a Hub id or local path for transformers families
+    (`Qwen/Qwen2.5-VL-3B-Instruct`), `torchvision:<arch>` for the CPU/edge CNN family
+    (`torchvision:mobilenet_v2`), or `tiny:<family>` for a random-initialised twin built in code
+    (`tiny:qwen2_5_vl`, `tiny:torchvision`) that needs no download.
+    """
+
+    # Backbone.
+    backbone: str = "torchvision:mobilenet_v2"
+    backbone_family: str | None = None  # None: detected from `backbone` (its checkpoint config)
+    backbone_revision: str | None = None
+    # Sentence encoder for families without a language model (torchvision); "tiny:bert" for tests.
+    text_encoder: str = "sentence-transformers/all-MiniLM-L6-v2"
+    pretrained_backbone_weights: bool = True  # torchvision ImageNet weights (from TORCH_HOME)
+    select_layer: int | None = None  # decoder layer whose hidden states are used; None = family default
+    freeze_backbone: bool = True
+    backbone_dtype: str = "float32"
+
+    # Temporal window: frames t - (n_obs_frames - 1) * frame_stride ... t, every `frame_stride`.
+    n_obs_frames: int = 4
+    frame_stride: int = 1
+    image_size: int = 224  # frames are resized to image_size x image_size before the backbone
+    camera_keys: list[str] | None = None  # None: every visual input feature
+
+    # Actions.
+    control_mode: str = "arms_only"
+    chunk_size: int = 16
+    n_action_steps: int = 16
+
+    # Decoder ("Parameter Golf v2" head).
+    head_type: str = "golf"
+    conditioning: str = "xattn"  # xattn: chunk queries cross-attend to tokens; pool: attention pooling
+    hidden_dim: int = 512
+    n_blocks: int = 3
+    mlp_ratio: int = 2
+    n_heads: int = 8
+    n_xattn_layers: int = 1
+    softcap: float = 5.0  # c in c * tanh(x / c) on the (normalised) action output; 0 disables
+    dropout: float = 0.0
+
+    # Optional modalities (encoders arrive with their issues; the switches are part of the config).
+    use_eef_state: bool = False
+    use_lidar: bool = False
+    use_audio: bool = False
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.IDENTITY,  # the backbone applies its own image normalisation
+            "STATE": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MEAN_STD,
+        }
+    )
+
+    # Relative actions, as LeRobot's pi05 names them (action - state on every non-excluded dim).
+    use_relative_actions: bool = False
+    relative_exclude_joints: list[str] = field(default_factory=lambda: ["loco."])
+    action_feature_names: list[str] | None = None
+
+    # Neon's training recipe: AdamW with beta1 0.85, tight gradient clipping, warmup + cosine decay.
+    optimizer_lr: float = 3e-4
+    optimizer_betas: tuple[float, float] = (0.85, 0.99)
+    optimizer_eps: float = 1e-8
+    optimizer_weight_decay: float = 1e-2
+    optimizer_grad_clip_norm: float = 0.3
+    scheduler_warmup_steps: int = 500
+    scheduler_decay_steps: int = 30_000
+    scheduler_decay_lr: float = 3e-6
+
+    def __post_init__(self):
+        super().__post_init__()
+        _choice("control_mode", self.control_mode, CONTROL_MODES)
+        _choice("head_type", self.head_type, HEAD_TYPES)
+        _choice("conditioning", self.conditioning, CONDITIONING)
+        _choice("backbone_dtype", self.backbone_dtype, BACKBONE_DTYPES)
+        if self.backbone_family is not None:
+            _choice("backbone_family", self.backbone_family, BACKBONE_FAMILIES)
+        for name in ("n_obs_frames", "frame_stride", "image_size", "chunk_size", "n_action_steps",
+                     "hidden_dim", "n_blocks", "mlp_ratio", "n_heads", "n_xattn_layers"):
+            _positive(name, getattr(self, name))
+        if self.n_action_steps > self.chunk_size:
+            raise ValueError(
+                f"NeonConfig.n_action_steps={self.n_action_steps} must be <= chunk_size={self.chunk_size}"
+            )
+        if self.hidden_dim % self.n_heads:
+            raise ValueError(f"NeonConfig.hidden_dim={self.hidden_dim} must be divisible by n_heads={self.n_heads}")
+        if self.softcap < 0:
+            raise ValueError(f"NeonConfig.softcap={self.softcap} must be >= 0 (0 disables the cap)")
+        if not self.freeze_backbone:
+            raise ValueError(
+                "NeonConfig.freeze_backbone=False is not supported yet: Neon trains only the decoder "
+                "on a frozen backbone (fine-tuning the backbone is future work)"
+            )
+        if self.action_feature_names is None:
+            self.action_feature_names = list(CONTROL_MODES[self.control_mode])
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return CONTROL_MODES[self.control_mode]
+
+    @property
+    def action_dim(self) -> int:
+        return len(self.action_names)
+
+    @property
+    def observation_delta_indices(self) -> list[int]:
+        # 0.6.1 applies these to every observation.* key; the policy uses the last state row.
+        return [-(self.n_obs_frames - 1 - i) * self.frame_stride for i in range(self.n_obs_frames)]
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.chunk_size))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    @property
+    def cameras(self) -> list[str]:
+        return list(self.camera_keys) if self.camera_keys else sorted(self.image_features)
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            betas=self.optimizer_betas,
+            eps=self.optimizer_eps,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig:
+        return CosineDecayWithWarmupSchedulerConfig(
+            num_warmup_steps=self.scheduler_warmup_steps,
+            num_decay_steps=self.scheduler_decay_steps,
+            peak_lr=self.optimizer_lr,
+            decay_lr=self.scheduler_decay_lr,
+        )
+
+    def validate_features(self) -> None:
+        if not self.image_features:
+            raise ValueError("Neon needs at least one camera: no VISUAL input feature (observation.images.*) found")
+        missing = [k for k in self.cameras if k not in self.image_features]
+        if missing:
+            raise ValueError(
+                f"NeonConfig.camera_keys names {missing}, which are not input features; "
+                f"available cameras: {sorted(self.image_features)}"
+            )
+        state = self.input_features.get(OBS_STATE)
+        if state is None or state.type is not FeatureType.STATE:
+            raise ValueError(f"Neon needs the proprioceptive state feature {OBS_STATE!r} among the inputs")
+        action = self.output_features.get(ACTION)
+        if action is None:
+            raise ValueError(f"Neon needs the {ACTION!r} output feature")
+        if action.shape[-1] != self.action_dim:
+            raise ValueError(
+                f"control_mode={self.control_mode!r} has {self.action_dim} action dims "
+                f"({list(self.action_names)}), but the dataset's {ACTION!r} has shape {tuple(action.shape)}"
+            )

@@ -1,0 +1,1 @@
+"""Dataset tools: toy data, feature cache, GR00T interchange, checks."""

@@ -1,0 +1,1 @@
+"""Evaluation: open-loop metrics, plots and benchmark helpers."""

@@ -1,0 +1,1 @@
+"""Neon's networks: frozen backbones, modality encoders and action heads."""

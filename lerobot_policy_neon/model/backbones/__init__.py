@@ -1,0 +1,52 @@
+"""Backbone families behind one interface, chosen by `NeonConfig.backbone`.
+
+`torchvision:<arch>` -> CNN + sentence encoder; `tiny:<family>` -> random twin built in code;
+anything else is a Hub id or local path whose checkpoint config (`model_type`) picks the family.
+"""
+
+from __future__ import annotations
+
+from .base import Backbone
+
+# checkpoint config `model_type` -> family
+MODEL_TYPES = {"qwen2_5_vl": "qwen2_5_vl"}
+TINY = {"tiny:qwen2_5_vl": "qwen2_5_vl", "tiny:torchvision": "torchvision"}
+
+
+def detect_family(backbone: str, revision: str | None = None) -> str:
+    if backbone.startswith("torchvision:"):
+        return "torchvision"
+    if backbone.startswith("tiny:"):
+        if backbone not in TINY:
+            raise ValueError(f"Unknown tiny twin {backbone!r}; expected one of {sorted(TINY)}")
+        return TINY[backbone]
+    from transformers import AutoConfig
+
+    model_type = AutoConfig.from_pretrained(backbone, revision=revision).model_type
+    if model_type not in MODEL_TYPES:
+        raise ValueError(
+            f"Backbone {backbone!r} has architecture model_type={model_type!r}, which Neon does not support; "
+            f"supported: {sorted(MODEL_TYPES)} (or torchvision:<arch>, {sorted(TINY)})"
+        )
+    return MODEL_TYPES[model_type]
+
+
+def build_backbone(cfg) -> Backbone:
+    """Build the frozen backbone a NeonConfig names (downloads only for Hub ids not in the cache)."""
+    family = cfg.backbone_family or detect_family(cfg.backbone, cfg.backbone_revision)
+    if family == "torchvision":
+        from .torchvision_cnn import TorchvisionBackbone
+
+        if cfg.backbone == "tiny:torchvision":
+            return TorchvisionBackbone("mobilenet_v2", "tiny:bert", pretrained=False)
+        arch = cfg.backbone.removeprefix("torchvision:")
+        return TorchvisionBackbone(arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights)
+    if family == "qwen2_5_vl":
+        from .qwen2_5_vl import QwenVideoBackbone
+
+        return QwenVideoBackbone(cfg.backbone, cfg.backbone_revision, cfg.select_layer, cfg.backbone_dtype,
+                                 cfg.image_size)
+    raise ValueError(f"backbone_family={family!r} is not supported; expected one of torchvision, qwen2_5_vl")
+
+
+__all__ = ["Backbone", "build_backbone", "detect_family"]

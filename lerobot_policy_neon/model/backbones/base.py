@@ -1,0 +1,46 @@
+"""The backbone interface: a frozen foundation model that turns a frame window + text into tokens."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+
+class Backbone(nn.Module):
+    """`encode(frames, text) -> (tokens, mask)`.
+
+    frames: (B, T, V, C, H, W) float in [0, 1] (T frames of V cameras, oldest first).
+    text: B instructions.
+    tokens: (B, N, hidden_size); mask: (B, N) bool, True where a token is real (not padding and
+    not prompt boilerplate). A frozen backbone stays in eval mode and never builds a graph.
+    """
+
+    family: str = ""
+    hidden_size: int = 0
+    frozen: bool = True
+    # True when the weights come from a pretrained source (Hub id, local checkpoint, torchvision
+    # weights) and so are not duplicated into the policy checkpoint; False for random twins.
+    pretrained_source: bool = False
+
+    def identity(self) -> dict:
+        """Everything that changes the features, for cache keys and model cards."""
+        raise NotImplementedError
+
+    def encode(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+        raise NotImplementedError
+
+    def freeze(self) -> Backbone:
+        for p in self.parameters():
+            p.requires_grad_(False)
+        self.frozen = True
+        return super().train(False)
+
+    def train(self, mode: bool = True) -> Backbone:
+        # A frozen backbone stays in eval mode even while the policy trains (no dropout, fixed norms).
+        return super().train(False if self.frozen else mode)
+
+    def forward(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+        if self.frozen:
+            with torch.no_grad():
+                return self.encode(frames, text)
+        return self.encode(frames, text)

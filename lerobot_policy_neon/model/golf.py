@@ -1,0 +1,67 @@
+"""Golf head: Neon's regression decoder ("Parameter Golf v2").
+
+ReLU² MLPs, RMSNorm, learned residual scales, a U-Net skip from the first to the last block and a
+configurable soft-cap on the output. It predicts the whole (chunk_size, action_dim) chunk at once.
+
+Conditioning on the backbone tokens:
+- ``xattn``: chunk_size step queries (learned + proprio token) cross-attend to the tokens, then
+  shared Golf MLP blocks act per step.
+- ``pool``: a few learned queries attention-pool the tokens into one vector, Golf MLP blocks act
+  on it and a linear layer emits the flattened chunk.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from .layers import CrossAttention, GolfMLP, softcap
+
+
+class GolfHead(nn.Module):
+    def __init__(self, dim: int, chunk_size: int, action_dim: int, *, conditioning: str = "xattn",
+                 n_blocks: int = 2, mlp_ratio: int = 2, n_heads: int = 8, n_xattn_layers: int = 2,
+                 cap: float = 5.0, dropout: float = 0.0, n_pool_queries: int = 4):
+        super().__init__()
+        self.chunk_size, self.action_dim, self.cap, self.conditioning = chunk_size, action_dim, cap, conditioning
+        n_queries = chunk_size if conditioning == "xattn" else n_pool_queries
+        self.queries = nn.Parameter(torch.randn(n_queries, dim) * 0.02)
+        self.xattn = nn.ModuleList(
+            nn.ModuleList([CrossAttention(dim, n_heads, dropout), GolfMLP(dim, mlp_ratio, dropout)])
+            for _ in range(n_xattn_layers if conditioning == "xattn" else 1)
+        )
+        if conditioning == "pool":
+            self.pool_proj = nn.Linear(n_queries * dim, dim)
+        self.blocks = nn.ModuleList(GolfMLP(dim, mlp_ratio, dropout) for _ in range(n_blocks))
+        self.skip_scale = nn.Parameter(torch.zeros(dim))  # U-Net skip: first block -> last block
+        self.norm_out = nn.RMSNorm(dim)
+        out_dim = action_dim if conditioning == "xattn" else chunk_size * action_dim
+        self.out = nn.Linear(dim, out_dim)
+
+    def forward(self, memory: Tensor, memory_mask: Tensor, cond: Tensor) -> Tensor:
+        """memory (B, N, dim) + mask (B, N); cond (B, dim) (proprio etc.) -> (B, chunk, action_dim)."""
+        b = memory.shape[0]
+        h = self.queries[None].expand(b, -1, -1) + cond[:, None]
+        for attn, mlp in self.xattn:
+            h = mlp(attn(h, memory, memory_mask))
+        if self.conditioning == "pool":
+            h = (self.pool_proj(h.flatten(1)) + cond)[:, None]
+        first = None
+        for i, blk in enumerate(self.blocks):
+            h = blk(h)
+            if i == 0:
+                first = h
+        if first is not None and len(self.blocks) > 1:
+            h = h + self.skip_scale * first
+        y = softcap(self.out(self.norm_out(h)), self.cap)
+        return y.reshape(b, self.chunk_size, self.action_dim)
+
+    def loss(self, memory: Tensor, memory_mask: Tensor, cond: Tensor, actions: Tensor,
+             pad_mask: Tensor | None) -> Tensor:
+        """Masked MSE over real (non-padded) chunk steps; per sample (B,)."""
+        err = (self.forward(memory, memory_mask, cond) - actions).square().mean(-1)  # (B, H)
+        valid = torch.ones_like(err) if pad_mask is None else (~pad_mask).to(err.dtype)
+        return (err * valid).sum(-1) / valid.sum(-1).clamp_min(1.0)
+
+    def sample(self, memory: Tensor, memory_mask: Tensor, cond: Tensor) -> Tensor:
+        return self.forward(memory, memory_mask, cond)

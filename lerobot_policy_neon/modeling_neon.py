@@ -1,0 +1,159 @@
+"""NeonPolicy: frozen backbone -> token projection + proprio encoder -> action head -> 16-step chunk."""
+
+from __future__ import annotations
+
+from collections import deque
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_STATE
+from torch import Tensor, nn
+
+from .configuration_neon import NeonConfig
+from .model.backbones import build_backbone
+from .model.golf import GolfHead
+from .model.layers import MLPEncoder
+
+TASK = "task"
+
+
+class NeonPolicy(PreTrainedPolicy):
+    config_class = NeonConfig
+    name = "neon"
+
+    def __init__(self, config: NeonConfig, dataset_stats=None, dataset_meta=None, **kwargs):
+        super().__init__(config)
+        config.validate_features()
+        if dataset_meta is not None:
+            _check_action_names(config, dataset_meta)
+        self.config = config
+        self.backbone = build_backbone(config)
+        d = config.hidden_dim
+        self.token_proj = nn.Sequential(nn.Linear(self.backbone.hidden_size, d), nn.RMSNorm(d))
+        self.state_dim = config.input_features[OBS_STATE].shape[-1]
+        self.proprio = MLPEncoder(self.state_dim, d)
+        self.head = GolfHead(
+            d, config.chunk_size, config.action_dim, conditioning=config.conditioning, n_blocks=config.n_blocks,
+            mlp_ratio=config.mlp_ratio, n_heads=config.n_heads, n_xattn_layers=config.n_xattn_layers,
+            cap=config.softcap, dropout=config.dropout,
+        )
+        self.reset()
+
+    # ----------------------------------------------------------------- LeRobot policy API
+    def get_optim_params(self) -> list[nn.Parameter]:
+        return [p for p in self.parameters() if p.requires_grad]
+
+    def reset(self) -> None:
+        self._action_queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
+        span = (self.config.n_obs_frames - 1) * self.config.frame_stride + 1
+        self._frames: deque[Tensor] = deque(maxlen=span)
+
+    def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+        frames, state, text = self._inputs(batch, live=False)
+        memory, mask = self._memory(frames, text)
+        if ACTION not in batch:
+            raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
+        per_sample = self.head.loss(memory, mask, self.proprio(state), batch[ACTION], batch.get("action_is_pad"))
+        loss = per_sample.mean() if reduction == "mean" else per_sample
+        return loss, {"mse": per_sample.detach().mean().item()}
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        """(B, chunk_size, action_dim) in normalised action space (the postprocessor unnormalises)."""
+        frames, state, text = self._inputs(batch, live=self._is_live(batch))
+        memory, mask = self._memory(frames, text)
+        return self.head.sample(memory, mask, self.proprio(state))
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
+        frames, state, text = self._inputs(batch, live=True)  # every call feeds the frame history
+        if not self._action_queue:
+            memory, mask = self._memory(frames, text)
+            chunk = self.head.sample(memory, mask, self.proprio(state))[:, : self.config.n_action_steps]
+            self._action_queue.extend(chunk.transpose(0, 1))
+        return self._action_queue.popleft()
+
+    # ----------------------------------------------------------------- inputs
+    def _is_live(self, batch: dict[str, Tensor]) -> bool:
+        """Live observations carry one frame per camera (B, C, H, W); datasets carry windows."""
+        cam = self.config.cameras[0]
+        return cam in batch and batch[cam].ndim == 4
+
+    def _inputs(self, batch: dict[str, Tensor], live: bool) -> tuple[Tensor, Tensor, list[str]]:
+        cfg = self.config
+        missing = [k for k in cfg.cameras if k not in batch]
+        if missing:
+            raise KeyError(f"observation is missing camera(s) {missing}; this policy expects {cfg.cameras}")
+        if OBS_STATE not in batch:
+            raise KeyError(f"observation is missing {OBS_STATE!r} (expected {self.state_dim} values)")
+        state = batch[OBS_STATE]
+        if state.shape[-1] != self.state_dim:
+            raise ValueError(
+                f"{OBS_STATE!r} has width {state.shape[-1]}, expected {self.state_dim} "
+                f"({cfg.control_mode} state layout)"
+            )
+        state = state[:, -1] if state.ndim == 3 else state
+        text = batch.get(TASK)
+        if text is None:
+            raise KeyError(f"batch has no {TASK!r}: Neon needs one instruction string per sample")
+        if isinstance(text, str):
+            text = [text]
+        if not isinstance(text, (list, tuple)) or not all(isinstance(t, str) for t in text):
+            raise TypeError(f"batch[{TASK!r}] must be a string or a list of strings, got {type(text).__name__}")
+        if len(text) != state.shape[0]:
+            raise ValueError(f"batch[{TASK!r}] has {len(text)} instructions for a batch of {state.shape[0]}")
+        frames = [self._resize(batch[k]) for k in cfg.cameras]
+        if live:
+            frames = self._window(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
+        else:
+            frames = torch.stack([f if f.ndim == 5 else f[:, None] for f in frames], dim=2)
+        return frames, state, list(text)
+
+    def _resize(self, img: Tensor) -> Tensor:
+        s = self.config.image_size
+        if img.shape[-2:] == (s, s):
+            return img
+        lead = img.shape[:-3]
+        out = F.interpolate(img.reshape(-1, *img.shape[-3:]).float(), size=(s, s), mode="bilinear",
+                            antialias=True, align_corners=False)
+        return out.reshape(*lead, *out.shape[-3:])
+
+    def _window(self, frame: Tensor) -> Tensor:
+        """Push a live frame; return the last n_obs_frames frames every frame_stride (oldest first).
+        At an episode start the first frame is repeated, as LeRobot's loader pads windows."""
+        if not self._frames:
+            self._frames.extend([frame] * self._frames.maxlen)
+        else:
+            self._frames.append(frame)
+        picked = list(self._frames)[:: -self.config.frame_stride][::-1]
+        return torch.stack(picked, dim=1)
+
+    def _memory(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+        tokens, mask = self.backbone(frames, text)
+        return self.token_proj(tokens.float()), mask
+
+    # ----------------------------------------------------------------- checkpoints
+    def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
+        """Frozen pretrained backbone weights are referenced by id/revision in config.json, not saved."""
+        state = self.state_dict() if state_dict is None else state_dict
+        if self.backbone.pretrained_source:
+            state = {k: v for k, v in state.items() if not k.startswith("backbone.")}
+        state = {k: v.contiguous() for k, v in state.items()}
+        super()._save_pretrained(save_directory, state_dict=state)
+
+    def trainable_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+
+def _check_action_names(config: NeonConfig, dataset_meta) -> None:
+    """Names over indices: a dataset whose action names differ from the control mode is refused."""
+    names = (dataset_meta.features.get(ACTION) or {}).get("names")
+    if isinstance(names, dict):  # some datasets store {"motors": [...]}
+        names = next(iter(names.values()), None)
+    if names and list(names) != list(config.action_names):
+        raise ValueError(
+            f"dataset action names {list(names)} do not match control_mode={config.control_mode!r}, "
+            f"which expects {list(config.action_names)}"
+        )

@@ -1,0 +1,80 @@
+"""Neon's pre/post-processor pipelines, built from LeRobot's own steps.
+
+pre:  rename -> batch -> relative actions -> normalize -> neon_task -> device
+post: unnormalize -> absolute actions -> cpu
+Every step LeRobot's loaders override by name is present, so a checkpoint reloads in
+`lerobot-train --policy.path`, `lerobot-eval` and async inference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from lerobot.configs import PipelineFeatureType, PolicyFeature
+from lerobot.lerobot_types import EnvTransition, TransitionKey
+from lerobot.processor import (
+    AbsoluteActionsProcessorStep,
+    PolicyAction,
+    PolicyProcessorPipeline,
+    ProcessorStep,
+    ProcessorStepRegistry,
+    RelativeActionsProcessorStep,
+    make_default_policy_processor_steps,
+    make_policy_processor_pipelines,
+)
+
+from .configuration_neon import NeonConfig
+
+
+@ProcessorStepRegistry.register(name="neon_task_processor")
+@dataclass
+class NeonTaskProcessorStep(ProcessorStep):
+    """Checks and cleans the instruction: one string per sample, whitespace collapsed."""
+
+    task_key: str = "task"
+
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        comp = dict(transition.get(TransitionKey.COMPLEMENTARY_DATA) or {})
+        task = comp.get(self.task_key)
+        if task is None:
+            raise KeyError(f"observation has no {self.task_key!r}: Neon needs an instruction string per sample")
+        if isinstance(task, str):
+            task = [task]
+        if not isinstance(task, (list, tuple)) or not all(isinstance(t, str) for t in task):
+            got = type(task).__name__ if not isinstance(task, (list, tuple)) else [type(t).__name__ for t in task]
+            raise TypeError(f"{self.task_key!r} must be a string or a list of strings, got {got}")
+        comp[self.task_key] = [" ".join(t.split()) for t in task]
+        new = transition.copy()
+        new[TransitionKey.COMPLEMENTARY_DATA] = comp
+        return new
+
+    def get_config(self) -> dict[str, Any]:
+        return {"task_key": self.task_key}
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
+def make_neon_pre_post_processors(
+    config: NeonConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+    dataset_meta=None,
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    steps = make_default_policy_processor_steps(config, dataset_stats)
+    relative = RelativeActionsProcessorStep(
+        enabled=config.use_relative_actions,
+        exclude_joints=list(config.relative_exclude_joints),
+        action_names=list(config.action_feature_names or config.action_names),
+    )
+    pre = [steps.rename_observations, steps.add_batch_dim, relative, steps.normalize, NeonTaskProcessorStep(),
+           steps.to_device]
+    post = [steps.unnormalize, AbsoluteActionsProcessorStep(enabled=config.use_relative_actions,
+                                                            relative_step=relative), steps.to_cpu]
+    return make_policy_processor_pipelines(input_steps=pre, output_steps=post)
