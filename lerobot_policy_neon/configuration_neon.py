@@ -108,15 +108,27 @@ class NeonConfig(PreTrainedConfig):
         _choice("backbone_dtype", self.backbone_dtype, BACKBONE_DTYPES)
         if self.backbone_family is not None:
             _choice("backbone_family", self.backbone_family, BACKBONE_FAMILIES)
-        for name in ("n_obs_frames", "frame_stride", "image_size", "chunk_size", "n_action_steps",
-                     "hidden_dim", "n_blocks", "mlp_ratio", "n_heads", "n_xattn_layers"):
+        for name in (
+            "n_obs_frames",
+            "frame_stride",
+            "image_size",
+            "chunk_size",
+            "n_action_steps",
+            "hidden_dim",
+            "n_blocks",
+            "mlp_ratio",
+            "n_heads",
+            "n_xattn_layers",
+        ):
             _positive(name, getattr(self, name))
         if self.n_action_steps > self.chunk_size:
             raise ValueError(
                 f"NeonConfig.n_action_steps={self.n_action_steps} must be <= chunk_size={self.chunk_size}"
             )
         if self.hidden_dim % self.n_heads:
-            raise ValueError(f"NeonConfig.hidden_dim={self.hidden_dim} must be divisible by n_heads={self.n_heads}")
+            raise ValueError(
+                f"NeonConfig.hidden_dim={self.hidden_dim} must be divisible by n_heads={self.n_heads}"
+            )
         if self.softcap < 0:
             raise ValueError(f"NeonConfig.softcap={self.softcap} must be >= 0 (0 disables the cap)")
         if not self.freeze_backbone:
@@ -171,7 +183,9 @@ class NeonConfig(PreTrainedConfig):
 
     def validate_features(self) -> None:
         if not self.image_features:
-            raise ValueError("Neon needs at least one camera: no VISUAL input feature (observation.images.*) found")
+            raise ValueError(
+                "Neon needs at least one camera: no VISUAL input feature (observation.images.*) found"
+            )
         missing = [k for k in self.cameras if k not in self.image_features]
         if missing:
             raise ValueError(

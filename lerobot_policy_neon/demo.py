@@ -33,13 +33,27 @@ def run_demo(out: str, steps: int | None = None, extra: list[str] | None = None)
     make_toy_dataset(train_root, n_episodes=12, image_size=96, seed=0)
     make_toy_dataset(test_root, n_episodes=4, image_size=96, seed=1, repo_id="neon/toy_g1_test")
     print("[2/3] training the CPU preset with lerobot-train", flush=True)
-    _lerobot_train([
-        "--policy.type=neon", "--policy.backbone=torchvision:mobilenet_v2", "--policy.image_size=96",
-        "--policy.push_to_hub=false", "--policy.device=cpu", "--policy.scheduler_warmup_steps=50",
-        "--dataset.repo_id=neon/toy_g1", f"--dataset.root={train_root}", "--dataset.video_backend=pyav",
-        f"--steps={steps or 400}", "--batch_size=16", "--num_workers=1", "--log_freq=50",
-        f"--save_freq={steps or 400}", f"--output_dir={run_dir}", "--wandb.enable=false", *(extra or []),
-    ])
+    _lerobot_train(
+        [
+            "--policy.type=neon",
+            "--policy.backbone=torchvision:mobilenet_v2",
+            "--policy.image_size=96",
+            "--policy.push_to_hub=false",
+            "--policy.device=cpu",
+            "--policy.scheduler_warmup_steps=50",
+            "--dataset.repo_id=neon/toy_g1",
+            f"--dataset.root={train_root}",
+            "--dataset.video_backend=pyav",
+            f"--steps={steps or 400}",
+            "--batch_size=16",
+            "--num_workers=1",
+            "--log_freq=50",
+            f"--save_freq={steps or 400}",
+            f"--output_dir={run_dir}",
+            "--wandb.enable=false",
+            *(extra or []),
+        ]
+    )
     ckpt = run_dir / "checkpoints" / "last" / "pretrained_model"
     print("[3/3] held-out evaluation", flush=True)
     report = heldout_error(ckpt, test_root, repo_id="neon/toy_g1_test")

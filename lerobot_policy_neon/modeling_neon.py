@@ -9,6 +9,7 @@ import torch
 import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
+from lerobot.utils.device_utils import resolve_safetensors_device
 from torch import Tensor, nn
 
 from .configuration_neon import NeonConfig
@@ -35,9 +36,16 @@ class NeonPolicy(PreTrainedPolicy):
         self.state_dim = config.input_features[OBS_STATE].shape[-1]
         self.proprio = MLPEncoder(self.state_dim, d)
         self.head = GolfHead(
-            d, config.chunk_size, config.action_dim, conditioning=config.conditioning, n_blocks=config.n_blocks,
-            mlp_ratio=config.mlp_ratio, n_heads=config.n_heads, n_xattn_layers=config.n_xattn_layers,
-            cap=config.softcap, dropout=config.dropout,
+            d,
+            config.chunk_size,
+            config.action_dim,
+            conditioning=config.conditioning,
+            n_blocks=config.n_blocks,
+            mlp_ratio=config.mlp_ratio,
+            n_heads=config.n_heads,
+            n_xattn_layers=config.n_xattn_layers,
+            cap=config.softcap,
+            dropout=config.dropout,
         )
         self.reset()
 
@@ -55,7 +63,9 @@ class NeonPolicy(PreTrainedPolicy):
         memory, mask = self._memory(frames, text)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
-        per_sample = self.head.loss(memory, mask, self.proprio(state), batch[ACTION], batch.get("action_is_pad"))
+        per_sample = self.head.loss(
+            memory, mask, self.proprio(state), batch[ACTION], batch.get("action_is_pad")
+        )
         loss = per_sample.mean() if reduction == "mean" else per_sample
         return loss, {"mse": per_sample.detach().mean().item()}
 
@@ -101,7 +111,9 @@ class NeonPolicy(PreTrainedPolicy):
         if isinstance(text, str):
             text = [text]
         if not isinstance(text, (list, tuple)) or not all(isinstance(t, str) for t in text):
-            raise TypeError(f"batch[{TASK!r}] must be a string or a list of strings, got {type(text).__name__}")
+            raise TypeError(
+                f"batch[{TASK!r}] must be a string or a list of strings, got {type(text).__name__}"
+            )
         if len(text) != state.shape[0]:
             raise ValueError(f"batch[{TASK!r}] has {len(text)} instructions for a batch of {state.shape[0]}")
         frames = [self._resize(batch[k]) for k in cfg.cameras]
@@ -116,8 +128,13 @@ class NeonPolicy(PreTrainedPolicy):
         if img.shape[-2:] == (s, s):
             return img
         lead = img.shape[:-3]
-        out = F.interpolate(img.reshape(-1, *img.shape[-3:]).float(), size=(s, s), mode="bilinear",
-                            antialias=True, align_corners=False)
+        out = F.interpolate(
+            img.reshape(-1, *img.shape[-3:]).float(),
+            size=(s, s),
+            mode="bilinear",
+            antialias=True,
+            align_corners=False,
+        )
         return out.reshape(*lead, *out.shape[-3:])
 
     def _window(self, frame: Tensor) -> Tensor:
@@ -142,6 +159,23 @@ class NeonPolicy(PreTrainedPolicy):
             state = {k: v for k, v in state.items() if not k.startswith("backbone.")}
         state = {k: v.contiguous() for k, v in state.items()}
         super()._save_pretrained(save_directory, state_dict=state)
+
+    @classmethod
+    def _load_as_safetensor(cls, model: NeonPolicy, model_file: str, map_location: str, strict: bool):
+        """Load the decoder weights; only a pretrained backbone may be absent from the file (it was
+        rebuilt from its id), anything else missing or unexpected is an error."""
+        from safetensors.torch import load_file
+
+        state = load_file(model_file, device=resolve_safetensors_device(map_location))
+        missing, unexpected = model.load_state_dict(state, strict=False)
+        allowed = "backbone." if model.backbone.pretrained_source else None
+        missing = [k for k in missing if not (allowed and k.startswith(allowed))]
+        if missing or unexpected:
+            raise RuntimeError(
+                f"checkpoint {model_file} does not match the policy: missing {missing[:10]}, "
+                f"unexpected {unexpected[:10]}"
+            )
+        return model
 
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)

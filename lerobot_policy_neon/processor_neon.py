@@ -39,11 +39,17 @@ class NeonTaskProcessorStep(ProcessorStep):
         comp = dict(transition.get(TransitionKey.COMPLEMENTARY_DATA) or {})
         task = comp.get(self.task_key)
         if task is None:
-            raise KeyError(f"observation has no {self.task_key!r}: Neon needs an instruction string per sample")
+            raise KeyError(
+                f"observation has no {self.task_key!r}: Neon needs an instruction string per sample"
+            )
         if isinstance(task, str):
             task = [task]
         if not isinstance(task, (list, tuple)) or not all(isinstance(t, str) for t in task):
-            got = type(task).__name__ if not isinstance(task, (list, tuple)) else [type(t).__name__ for t in task]
+            got = (
+                type(task).__name__
+                if not isinstance(task, (list, tuple))
+                else [type(t).__name__ for t in task]
+            )
             raise TypeError(f"{self.task_key!r} must be a string or a list of strings, got {got}")
         comp[self.task_key] = [" ".join(t.split()) for t in task]
         new = transition.copy()
@@ -73,8 +79,17 @@ def make_neon_pre_post_processors(
         exclude_joints=list(config.relative_exclude_joints),
         action_names=list(config.action_feature_names or config.action_names),
     )
-    pre = [steps.rename_observations, steps.add_batch_dim, relative, steps.normalize, NeonTaskProcessorStep(),
-           steps.to_device]
-    post = [steps.unnormalize, AbsoluteActionsProcessorStep(enabled=config.use_relative_actions,
-                                                            relative_step=relative), steps.to_cpu]
+    pre = [
+        steps.rename_observations,
+        steps.add_batch_dim,
+        relative,
+        steps.normalize,
+        NeonTaskProcessorStep(),
+        steps.to_device,
+    ]
+    post = [
+        steps.unnormalize,
+        AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative),
+        steps.to_cpu,
+    ]
     return make_policy_processor_pipelines(input_steps=pre, output_steps=post)

@@ -19,7 +19,11 @@ CAMERA = "observation.images.ego_view"
 def toy_features(control_mode: str, image_size: int) -> dict:
     names = list(CONTROL_MODES[control_mode])
     return {
-        CAMERA: {"dtype": "video", "shape": (image_size, image_size, 3), "names": ["height", "width", "channels"]},
+        CAMERA: {
+            "dtype": "video",
+            "shape": (image_size, image_size, 3),
+            "names": ["height", "width", "channels"],
+        },
         "observation.state": {"dtype": "float32", "shape": (len(names),), "names": names},
         "action": {"dtype": "float32", "shape": (len(names),), "names": names},
     }
@@ -37,17 +41,26 @@ def toy_action_matrix(dim: int) -> np.ndarray:
     return np.random.default_rng(1234).normal(0.0, 0.5, size=(dim, 2))
 
 
-def make_toy_dataset(root: str | Path, *, n_episodes: int = 8, episode_len: int = 40, image_size: int = 64,
-                     control_mode: str = "arms_only", fps: int = 10, seed: int = 0,
-                     repo_id: str = "neon/toy_g1"):
+def make_toy_dataset(
+    root: str | Path,
+    *,
+    n_episodes: int = 8,
+    episode_len: int = 40,
+    image_size: int = 64,
+    control_mode: str = "arms_only",
+    fps: int = 10,
+    seed: int = 0,
+    repo_id: str = "neon/toy_g1",
+):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     feats = toy_features(control_mode, image_size)
     dim = feats["action"]["shape"][0]
     a_mat = toy_action_matrix(dim)
     rng = np.random.default_rng(seed)
-    ds = LeRobotDataset.create(repo_id=repo_id, fps=fps, features=feats, root=root, robot_type="unitree_g1",
-                               use_videos=True)
+    ds = LeRobotDataset.create(
+        repo_id=repo_id, fps=fps, features=feats, root=root, robot_type="unitree_g1", use_videos=True
+    )
     for _ in range(n_episodes):
         pos = rng.uniform(0.1, 0.9, size=2)
         vel = rng.uniform(-0.02, 0.02, size=2)
@@ -55,8 +68,14 @@ def make_toy_dataset(root: str | Path, *, n_episodes: int = 8, episode_len: int 
         for _t in range(episode_len):
             pos = np.clip(pos + vel, 0.0, 1.0)
             action = a_mat @ (pos - 0.5) * 2.0 + 0.5 * state
-            ds.add_frame({CAMERA: render_square(*pos, image_size), "observation.state": state.astype(np.float32),
-                          "action": action.astype(np.float32), "task": "follow the square"})
+            ds.add_frame(
+                {
+                    CAMERA: render_square(*pos, image_size),
+                    "observation.state": state.astype(np.float32),
+                    "action": action.astype(np.float32),
+                    "task": "follow the square",
+                }
+            )
             state = state + 0.3 * (action - state)
         ds.save_episode()
     ds.finalize()

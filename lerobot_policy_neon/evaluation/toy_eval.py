@@ -16,11 +16,17 @@ def load_policy(ckpt: str | Path, device: str = "cpu"):
 
     policy = modeling_neon.NeonPolicy.from_pretrained(str(ckpt))
     policy.to(device).eval()
-    pre = PolicyProcessorPipeline.from_pretrained(str(ckpt), config_filename="policy_preprocessor.json",
-                                                  overrides={"device_processor": {"device": device}})
-    post = PolicyProcessorPipeline.from_pretrained(str(ckpt), config_filename="policy_postprocessor.json",
-                                                   to_transition=policy_action_to_transition,
-                                                   to_output=transition_to_policy_action)
+    pre = PolicyProcessorPipeline.from_pretrained(
+        str(ckpt),
+        config_filename="policy_preprocessor.json",
+        overrides={"device_processor": {"device": device}},
+    )
+    post = PolicyProcessorPipeline.from_pretrained(
+        str(ckpt),
+        config_filename="policy_postprocessor.json",
+        to_transition=policy_action_to_transition,
+        to_output=transition_to_policy_action,
+    )
     return policy, pre, post
 
 
@@ -37,7 +43,7 @@ def heldout_error(ckpt: str | Path, root: str | Path, repo_id: str, batch_size: 
     ds = LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
     loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=False)
     norm = next(s for s in pre.steps if type(s).__name__ == "NormalizerProcessorStep")
-    mean = norm.stats["action"]["mean"].float()
+    mean = torch.as_tensor(norm.stats["action"]["mean"]).float()
     se_pol = se_mean = 0.0
     n = 0
     for batch in loader:
@@ -46,5 +52,9 @@ def heldout_error(ckpt: str | Path, root: str | Path, repo_id: str, batch_size: 
         se_pol += (out - target).square().sum().item()
         se_mean += (mean - target).square().sum().item()
         n += target.numel()
-    return {"policy_mse": se_pol / n, "constant_mean_mse": se_mean / n, "ratio": se_pol / max(se_mean, 1e-12),
-            "frames": len(ds)}
+    return {
+        "policy_mse": se_pol / n,
+        "constant_mean_mse": se_mean / n,
+        "ratio": se_pol / max(se_mean, 1e-12),
+        "frames": len(ds),
+    }

@@ -131,7 +131,9 @@ def limits(names: tuple[str, ...] | list[str]) -> tuple[np.ndarray, np.ndarray]:
             lo.append(COMMAND_BY_KEY[n].lower)
             hi.append(COMMAND_BY_KEY[n].upper)
         else:
-            raise KeyError(f"{n!r} is neither a G1 joint key (e.g. 'kLeftElbow.q') nor a command {_LOCO_KEYS}")
+            raise KeyError(
+                f"{n!r} is neither a G1 joint key (e.g. 'kLeftElbow.q') nor a command {_LOCO_KEYS}"
+            )
     return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
 
 

@@ -19,11 +19,28 @@ from .layers import CrossAttention, GolfMLP, softcap
 
 
 class GolfHead(nn.Module):
-    def __init__(self, dim: int, chunk_size: int, action_dim: int, *, conditioning: str = "xattn",
-                 n_blocks: int = 2, mlp_ratio: int = 2, n_heads: int = 8, n_xattn_layers: int = 2,
-                 cap: float = 5.0, dropout: float = 0.0, n_pool_queries: int = 4):
+    def __init__(
+        self,
+        dim: int,
+        chunk_size: int,
+        action_dim: int,
+        *,
+        conditioning: str = "xattn",
+        n_blocks: int = 2,
+        mlp_ratio: int = 2,
+        n_heads: int = 8,
+        n_xattn_layers: int = 2,
+        cap: float = 5.0,
+        dropout: float = 0.0,
+        n_pool_queries: int = 4,
+    ):
         super().__init__()
-        self.chunk_size, self.action_dim, self.cap, self.conditioning = chunk_size, action_dim, cap, conditioning
+        self.chunk_size, self.action_dim, self.cap, self.conditioning = (
+            chunk_size,
+            action_dim,
+            cap,
+            conditioning,
+        )
         n_queries = chunk_size if conditioning == "xattn" else n_pool_queries
         self.queries = nn.Parameter(torch.randn(n_queries, dim) * 0.02)
         self.xattn = nn.ModuleList(
@@ -56,8 +73,9 @@ class GolfHead(nn.Module):
         y = softcap(self.out(self.norm_out(h)), self.cap)
         return y.reshape(b, self.chunk_size, self.action_dim)
 
-    def loss(self, memory: Tensor, memory_mask: Tensor, cond: Tensor, actions: Tensor,
-             pad_mask: Tensor | None) -> Tensor:
+    def loss(
+        self, memory: Tensor, memory_mask: Tensor, cond: Tensor, actions: Tensor, pad_mask: Tensor | None
+    ) -> Tensor:
         """Masked MSE over real (non-padded) chunk steps; per sample (B,)."""
         err = (self.forward(memory, memory_mask, cond) - actions).square().mean(-1)  # (B, H)
         valid = torch.ones_like(err) if pad_mask is None else (~pad_mask).to(err.dtype)

@@ -38,14 +38,16 @@ def build_backbone(cfg) -> Backbone:
         from .torchvision_cnn import TorchvisionBackbone
 
         if cfg.backbone == "tiny:torchvision":
-            return TorchvisionBackbone("mobilenet_v2", "tiny:bert", pretrained=False)
+            # A random ResNet18 keeps signal through depth (random MobileNetV2 features vanish).
+            return TorchvisionBackbone("resnet18", "tiny:bert", pretrained=False)
         arch = cfg.backbone.removeprefix("torchvision:")
         return TorchvisionBackbone(arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights)
     if family == "qwen2_5_vl":
         from .qwen2_5_vl import QwenVideoBackbone
 
-        return QwenVideoBackbone(cfg.backbone, cfg.backbone_revision, cfg.select_layer, cfg.backbone_dtype,
-                                 cfg.image_size)
+        return QwenVideoBackbone(
+            cfg.backbone, cfg.backbone_revision, cfg.select_layer, cfg.backbone_dtype, cfg.image_size
+        )
     raise ValueError(f"backbone_family={family!r} is not supported; expected one of torchvision, qwen2_5_vl")
 
 

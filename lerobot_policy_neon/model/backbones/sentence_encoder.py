@@ -6,6 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 from transformers import AutoModel, AutoTokenizer, BertConfig, BertModel
+from transformers.utils import logging as hf_logging
 
 from .tiny_tokenizer import build_char_tokenizer
 
@@ -13,10 +14,18 @@ TINY_BERT = "tiny:bert"
 
 
 def _tiny_bert() -> tuple[nn.Module, object]:
-    tokenizer = build_char_tokenizer(["[PAD]", "[UNK]", "[CLS]", "[SEP]"], pad_token="[PAD]", unk_token="[UNK]")
+    tokenizer = build_char_tokenizer(
+        ["[PAD]", "[UNK]", "[CLS]", "[SEP]"], pad_token="[PAD]", unk_token="[UNK]"
+    )
     torch.manual_seed(0)
-    cfg = BertConfig(vocab_size=len(tokenizer), hidden_size=32, num_hidden_layers=2, num_attention_heads=2,
-                     intermediate_size=64, max_position_embeddings=128)
+    cfg = BertConfig(
+        vocab_size=len(tokenizer),
+        hidden_size=32,
+        num_hidden_layers=2,
+        num_attention_heads=2,
+        intermediate_size=64,
+        max_position_embeddings=128,
+    )
     return BertModel(cfg), tokenizer
 
 
@@ -34,7 +43,12 @@ class SentenceEncoder(nn.Module):
             self.pretrained_source = False
         else:
             self.tokenizer = AutoTokenizer.from_pretrained(name, revision=revision)
-            self.model = AutoModel.from_pretrained(name, revision=revision)
+            verbosity = hf_logging.get_verbosity()
+            hf_logging.set_verbosity_error()  # sentence-transformers checkpoints carry an unused position_ids
+            try:
+                self.model = AutoModel.from_pretrained(name, revision=revision)
+            finally:
+                hf_logging.set_verbosity(verbosity)
             self.pretrained_source = True
         self.hidden_size = int(self.model.config.hidden_size)
         self._memo: dict[str, Tensor] = {}
@@ -42,7 +56,9 @@ class SentenceEncoder(nn.Module):
     @torch.no_grad()
     def _embed(self, texts: list[str]) -> Tensor:
         device = next(self.model.parameters()).device
-        enc = self.tokenizer(texts, padding=True, truncation=True, max_length=64, return_tensors="pt").to(device)
+        enc = self.tokenizer(texts, padding=True, truncation=True, max_length=64, return_tensors="pt").to(
+            device
+        )
         out = self.model(**enc).last_hidden_state
         m = enc["attention_mask"].unsqueeze(-1).to(out.dtype)
         return F.normalize((out * m).sum(1) / m.sum(1).clamp_min(1.0), dim=-1)

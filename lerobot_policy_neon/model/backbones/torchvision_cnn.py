@@ -36,10 +36,14 @@ def _sinusoid(idx: Tensor, dim: int) -> Tensor:
 class TorchvisionBackbone(Backbone):
     family = "torchvision"
 
-    def __init__(self, arch: str, text_encoder: str, pretrained: bool = True, text_revision: str | None = None):
+    def __init__(
+        self, arch: str, text_encoder: str, pretrained: bool = True, text_revision: str | None = None
+    ):
         super().__init__()
         if arch not in ARCHS:
-            raise ValueError(f"torchvision backbone {arch!r} is not supported; expected one of {sorted(ARCHS)}")
+            raise ValueError(
+                f"torchvision backbone {arch!r} is not supported; expected one of {sorted(ARCHS)}"
+            )
         ctor, weights, channels, trunk = ARCHS[arch]
         model = getattr(torchvision.models, ctor)(weights=weights if pretrained else None)
         self.arch, self.pretrained = arch, pretrained
@@ -54,12 +58,19 @@ class TorchvisionBackbone(Backbone):
         self.freeze()
 
     def identity(self) -> dict:
-        return {"family": self.family, "id": f"torchvision:{self.arch}", "weights": "IMAGENET1K_V1" if self.pretrained
-                else "random", "text_encoder": self.text.name, "text_revision": self.text.revision}
+        return {
+            "family": self.family,
+            "id": f"torchvision:{self.arch}",
+            "weights": "IMAGENET1K_V1" if self.pretrained else "random",
+            "text_encoder": self.text.name,
+            "text_revision": self.text.revision,
+        }
 
     def _position_code(self, t: int, v: int, h: int, w: int, device) -> Tensor:
-        grid = torch.stack(torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w),
-                                          indexing="ij"), dim=-1).reshape(-1, 4)
+        grid = torch.stack(
+            torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w), indexing="ij"),
+            dim=-1,
+        ).reshape(-1, 4)
         code = torch.cat([_sinusoid(grid[:, i], POS_DIM // 4) for i in range(4)], dim=-1)
         return code.to(device)  # (t*v*h*w, POS_DIM)
 

@@ -1,0 +1,123 @@
+"""Trainable parameters, checkpoint size, decoder-only and full predict_action_chunk latency.
+
+    python benchmarks/policy_latency.py [--runs 20] [--image-size 224]
+
+Presets: the CPU preset (frozen MobileNetV2 + MiniLM, needs their weights in TORCH_HOME /
+HF_HUB_CACHE) and the tiny Qwen2.5-VL twin. Medians over runs, batch 1 and 8, one camera x 4 frames.
+The last line is one JSON object with the headline figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+
+from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.modeling_neon import NeonPolicy
+
+CAM = "observation.images.ego_view"
+
+
+def median_ms(fn, runs: int) -> float:
+    fn()  # warm-up
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
+    inp = {
+        CAM: PolicyFeature(FeatureType.VISUAL, (3, image_size, image_size)),
+        "observation.state": PolicyFeature(FeatureType.STATE, (17,)),
+    }
+    cfg = NeonConfig(
+        backbone=backbone,
+        device="cpu",
+        image_size=image_size,
+        input_features=inp,
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (17,))},
+    )
+    policy = NeonPolicy(cfg).eval()
+    with tempfile.TemporaryDirectory() as d:
+        policy.save_pretrained(d)
+        ckpt_mb = (Path(d) / "model.safetensors").stat().st_size / 1e6
+    row = {
+        "preset": name,
+        "backbone": backbone,
+        "image_size": image_size,
+        "trainable_params": policy.trainable_parameters(),
+        "total_params": sum(p.numel() for p in policy.parameters()),
+        "checkpoint_MB": round(ckpt_mb, 2),
+    }
+    for b in (1, 8):
+        batch = {
+            CAM: torch.rand(b, 4, 3, image_size, image_size),
+            "observation.state": torch.randn(b, 17),
+            "task": ["pick up the red block"] * b,
+        }
+        with torch.no_grad():
+            memory, mask = policy._memory(*policy._inputs(batch, live=False)[::2])
+            cond = policy.proprio(batch["observation.state"])
+            row[f"decoder_ms_b{b}"] = round(
+                median_ms(lambda m=memory, k=mask, c=cond: policy.head.sample(m, k, c), runs), 3
+            )
+            row[f"predict_chunk_ms_b{b}"] = round(
+                median_ms(lambda bt=batch: policy.predict_action_chunk(bt), max(3, runs // 4)), 2
+            )
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--image-size", type=int, default=224)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    rows = [
+        bench("cpu (MobileNetV2 + MiniLM)", "torchvision:mobilenet_v2", args.image_size, args.runs),
+        bench("tiny Qwen2.5-VL twin", "tiny:qwen2_5_vl", args.image_size, args.runs),
+    ]
+    cols = [
+        "preset",
+        "trainable_params",
+        "checkpoint_MB",
+        "decoder_ms_b1",
+        "decoder_ms_b8",
+        "predict_chunk_ms_b1",
+        "predict_chunk_ms_b8",
+    ]
+    print(" | ".join(cols))
+    for r in rows:
+        print(" | ".join(str(r[c]) for c in cols))
+    cpu, tiny = rows
+    print(
+        json.dumps(
+            {
+                "cpu_trainable_params": cpu["trainable_params"],
+                "cpu_checkpoint_MB": cpu["checkpoint_MB"],
+                "cpu_decoder_ms_p50_b1": cpu["decoder_ms_b1"],
+                "cpu_decoder_ms_p50_b8": cpu["decoder_ms_b8"],
+                "cpu_predict_chunk_ms_p50_b1": cpu["predict_chunk_ms_b1"],
+                "cpu_predict_chunk_ms_p50_b8": cpu["predict_chunk_ms_b8"],
+                "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],
+                "tiny_qwen_predict_chunk_ms_p50_b8": tiny["predict_chunk_ms_b8"],
+                "image_size": args.image_size,
+                "threads": args.threads,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+"""Small builders shared by tests."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+
+from lerobot_policy_neon.configuration_neon import NeonConfig
+
+CAM = "observation.images.ego_view"
+
+
+def features(state_dim: int = 17, action_dim: int = 17, image: int = 64, cams=(CAM,)):
+    inp = {c: PolicyFeature(FeatureType.VISUAL, (3, image, image)) for c in cams}
+    inp["observation.state"] = PolicyFeature(FeatureType.STATE, (state_dim,))
+    return inp, {"action": PolicyFeature(FeatureType.ACTION, (action_dim,))}
+
+
+def tiny_config(backbone: str = "tiny:torchvision", **kw) -> NeonConfig:
+    inp, out = features()
+    kw.setdefault("image_size", 64)
+    kw.setdefault("hidden_dim", 64)
+    kw.setdefault("n_heads", 4)
+    return NeonConfig(backbone=backbone, device="cpu", input_features=inp, output_features=out, **kw)
+
+
+def live_batch(b: int = 2, image: int = 64, state_dim: int = 17, seed: int = 0, cams=(CAM,)):
+    g = torch.Generator().manual_seed(seed)
+    batch = {c: torch.rand(b, 3, image, image, generator=g) for c in cams}
+    batch["observation.state"] = torch.randn(b, state_dim, generator=g)
+    batch["task"] = ["reach the red marker"] * b
+    return batch
+
+
+def run_cli(
+    name: str, args: list[str], cwd: Path | None = None, timeout: int = 900
+) -> subprocess.CompletedProcess:
+    """Run a console script of this venv (a real LeRobot CLI) and fail with its output."""
+    exe = Path(sys.executable).with_name(name)
+    proc = subprocess.run([str(exe), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        raise AssertionError(
+            f"{name} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-8000:]}"
+        )
+    return proc
