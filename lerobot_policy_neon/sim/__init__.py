@@ -1,0 +1,5 @@
+"""G1 MuJoCo simulation: our own MJCF, tasks, scripted expert, gymnasium env and LeRobot EnvConfig."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported

@@ -1,0 +1,279 @@
+"""G1 tasks: randomised initial state, several phrasings, a success test and a step limit.
+
+Each task also gives the scripted expert its plan: a list of task-space waypoints for the hands
+(or base velocity commands for walk_to), recomputed from the live scene every control step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TABLE_TOP = 0.75
+BLOCK_HALF = 0.025
+BOX_HALF = np.array([0.06, 0.1, 0.06])
+PALM_HALF = np.array([0.045, 0.025, 0.035])  # the paddle hand (box) on each wrist, in g1.xml
+PALM_HALF_HEIGHT = PALM_HALF[2]
+PARK = {"block_red": (-2.0, -0.5), "block_green": (-2.0, 0.0), "block_blue": (-2.0, 0.5), "box": (-2.5, 0.0)}
+COLORS = ("red", "green", "blue")
+# Ready pose for the hands before a task starts: in front of the robot, above the table.
+READY = {"left": np.array([0.16, 0.22, 0.86]), "right": np.array([0.16, -0.22, 0.86])}
+
+
+def set_free_body(model, data, body: str, pos, quat=(1, 0, 0, 0)) -> None:
+    adr = model.jnt_qposadr[model.body(body).jntadr[0]]
+    data.qpos[adr : adr + 3] = pos
+    data.qpos[adr + 3 : adr + 7] = quat
+    dof = model.jnt_dofadr[model.body(body).jntadr[0]]
+    data.qvel[dof : dof + 6] = 0.0
+
+
+def set_mocap(model, data, body: str, pos) -> None:
+    data.mocap_pos[model.body(body).mocapid[0]] = pos
+
+
+@dataclass
+class Waypoints:
+    """Hand targets (world frame) for the expert; None keeps a hand at its ready pose."""
+
+    left: np.ndarray | None = None
+    right: np.ndarray | None = None
+    base_cmd: np.ndarray | None = None  # (vx, vy, yaw_rate) for locomotion tasks
+
+
+class Task:
+    name = ""
+    scene = "table"
+    max_steps = 60
+    whole_body_ok = True
+    templates: tuple[str, ...] = ()
+
+    def reset(self, model, data, rng: np.random.Generator) -> str:
+        """Place objects; return the instruction."""
+        if self.scene == "table":
+            for body, (x, y) in PARK.items():
+                half = BOX_HALF[2] if body == "box" else BLOCK_HALF
+                set_free_body(model, data, body, (x, y, half + 0.001))
+            set_mocap(model, data, "line", (-2.0, -1.5, 0.001))
+        self.phase = 0
+        return self._reset(model, data, rng)
+
+    def _reset(self, model, data, rng) -> str:
+        raise NotImplementedError
+
+    def success(self, model, data) -> bool:
+        raise NotImplementedError
+
+    def plan(self, model, data) -> Waypoints:
+        raise NotImplementedError
+
+    def info(self) -> dict:
+        return {}
+
+
+def _hand(data, side: str) -> np.ndarray:
+    return data.site(f"{side}_hand").xpos.copy()
+
+
+def _advance(task: Task, hand: np.ndarray, target: np.ndarray, tol: float = 0.025) -> None:
+    if np.linalg.norm(hand - target) < tol:
+        task.phase += 1
+
+
+class Reach(Task):
+    name = "reach"
+    max_steps = 50
+    templates = ("touch the red marker with your {hand} hand", "reach the red dot with the {hand} hand",
+                 "use your {hand} hand to touch the red ball")
+
+    def _reset(self, model, data, rng):
+        self.hand = str(rng.choice(["left", "right"]))
+        sign = 1.0 if self.hand == "left" else -1.0  # the named hand may cross the midline a little
+        self.target = np.array([rng.uniform(0.26, 0.36), sign * rng.uniform(-0.06, 0.2), rng.uniform(0.80, 0.92)])
+        set_mocap(model, data, "marker", self.target)
+        set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
+        return str(rng.choice(self.templates)).format(hand=self.hand)
+
+    def success(self, model, data):
+        return bool(np.linalg.norm(_hand(data, self.hand) - self.target) < 0.05)
+
+    def plan(self, model, data):
+        return Waypoints(**{self.hand: self.target})
+
+    def info(self):
+        return {"hand": self.hand, "target": self.target.tolist()}
+
+
+class Push(Task):
+    """Push the block forward with the fingertip face of the hand on its side into the goal disc."""
+
+    name = "push"
+    max_steps = 80
+    block = "block_red"
+    templates = ("push the block into the white circle", "slide the block onto the goal",
+                 "push the block forward onto the white target")
+
+    def _place_goal(self, model, data, rng, start):
+        self.goal = start + np.array([rng.uniform(0.08, 0.12), 0.0, 0.0])
+        set_mocap(model, data, "goal", (self.goal[0], self.goal[1], TABLE_TOP + 0.001))
+
+    def _reset(self, model, data, rng):
+        start = np.array([rng.uniform(0.27, 0.30), rng.uniform(-0.18, 0.18), TABLE_TOP + BLOCK_HALF])
+        set_free_body(model, data, self.block, start)
+        self._place_goal(model, data, rng, start)
+        set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
+        self.hand = "left" if start[1] >= 0 else "right"
+        return str(rng.choice(self.templates))
+
+    def _block(self, data):
+        return data.body(self.block).xpos.copy()
+
+    def in_goal(self, data, block) -> bool:
+        return bool(np.linalg.norm(data.body(block).xpos[:2] - self.goal[:2]) < 0.05)
+
+    def success(self, model, data):
+        return self.in_goal(data, self.block)
+
+    def plan(self, model, data):
+        """Approach behind the block, lower, then push while tracking the block's lateral position;
+        if the block slips off the fingertips, back off and approach again."""
+        b, hand = self._block(data), _hand(data, self.hand)
+        z = TABLE_TOP + PALM_HALF_HEIGHT + 0.004  # palm just clears the table top
+        reach = BLOCK_HALF + PALM_HALF[0]  # block centre to palm centre when the fingertips touch it
+        behind = np.array([b[0] - reach - 0.02, b[1], z])
+        if self.phase == 2 and abs(hand[1] - b[1]) > 0.015:
+            self.phase = 0
+        if self.phase < 2:
+            target = behind + [0, 0, 0.08] if self.phase == 0 else behind
+            _advance(self, hand, target)
+            return Waypoints(**{self.hand: target})
+        push_x = min(b[0] - reach + 0.02, self.goal[0] - reach + 0.005)
+        return Waypoints(**{self.hand: np.array([push_x, b[1], z])})
+
+    def info(self):
+        return {"goal": self.goal.tolist()}
+
+
+class PushColor(Push):
+    """Three coloured blocks in a row; push the named one forward across the white line."""
+
+    name = "push_color"
+    max_steps = 80
+    templates = ("push the {color} block forward past the white line", "slide the {color} cube onto the line",
+                 "move the {color} block forward to the white strip")
+
+    def _reset(self, model, data, rng):
+        ys = np.array([-0.16, 0.0, 0.16]) + rng.uniform(-0.02, 0.02, size=3)
+        order = rng.permutation(3)
+        x = rng.uniform(0.27, 0.29)
+        for k, i in enumerate(order):
+            set_free_body(model, data, f"block_{COLORS[i]}", (x + rng.uniform(-0.01, 0.01), ys[k],
+                                                              TABLE_TOP + BLOCK_HALF))
+        self.color = COLORS[int(rng.integers(3))]
+        self.block = f"block_{self.color}"
+        start = data.qpos[model.jnt_qposadr[model.body(self.block).jntadr[0]] :][:3].copy()
+        self.line_x = x + 0.11
+        self.goal = np.array([self.line_x, start[1], 0.0])
+        set_mocap(model, data, "line", (self.line_x, 0.0, TABLE_TOP + 0.001))
+        set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
+        set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
+        self.hand = "left" if start[1] > 0.05 else ("right" if start[1] < -0.05 else str(rng.choice(["left", "right"])))
+        return str(rng.choice(self.templates)).format(color=self.color)
+
+    def crossed(self, data, block) -> bool:
+        return bool(data.body(block).xpos[0] > self.line_x - 0.03)
+
+    def success(self, model, data):
+        others = [f"block_{c}" for c in COLORS if c != self.color]
+        return self.crossed(data, self.block) and not any(self.crossed(data, o) for o in others)
+
+    def info(self):
+        return {"color": self.color, "line_x": self.line_x}
+
+
+class LiftBox(Task):
+    """Squeeze the box between both palms and lift it 6 cm off the table."""
+
+    name = "lift_box"
+    max_steps = 90
+    templates = ("lift the yellow box with both hands", "pick up the box using both hands",
+                 "raise the box off the table")
+
+    def _reset(self, model, data, rng):
+        self.start = np.array([rng.uniform(0.33, 0.37), rng.uniform(-0.03, 0.03), TABLE_TOP + BOX_HALF[2]])
+        yaw = rng.uniform(-0.1, 0.1)
+        set_free_body(model, data, "box", self.start, (np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)))
+        set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
+        set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
+        return str(rng.choice(self.templates))
+
+    def success(self, model, data):
+        return bool(data.body("box").xpos[2] - BOX_HALF[2] > TABLE_TOP + 0.06)
+
+    def plan(self, model, data):
+        c = data.body("box").xpos.copy()
+        lh, rh = _hand(data, "left"), _hand(data, "right")
+        side = BOX_HALF[1] + PALM_HALF[1]
+        open_, squeeze = side + 0.06, side - 0.015
+        z = c[2]
+        phases = [
+            (c + [0, open_, 0.10], c + [0, -open_, 0.10]),
+            (c + [0, open_, 0.0], c + [0, -open_, 0.0]),
+            (c + [0, squeeze, 0.0], c + [0, -squeeze, 0.0]),
+        ]
+        if self.phase < len(phases):
+            lt, rt = phases[self.phase]
+            if np.linalg.norm(lh - lt) < 0.03 and np.linalg.norm(rh - rt) < 0.03:
+                self.phase += 1
+                self._squeeze_steps = 0
+            if self.phase == 2:
+                self._squeeze_steps = getattr(self, "_squeeze_steps", 0) + 1
+                if self._squeeze_steps > 4:
+                    self.phase = 3
+            return Waypoints(left=lt, right=rt)
+        lift = np.array([self.start[0], self.start[1], TABLE_TOP + BOX_HALF[2] + 0.14])
+        return Waypoints(left=lift + [0, squeeze, 0], right=lift + [0, -squeeze, 0])
+
+
+class WalkTo(Task):
+    """Walk (through the locomotion commands) to the orange floor marker."""
+
+    name = "walk_to"
+    scene = "floor"
+    max_steps = 80
+    whole_body_ok = False
+    templates = ("walk to the orange marker", "go stand on the orange circle", "walk over to the orange spot")
+
+    def _reset(self, model, data, rng):
+        dist, ang = rng.uniform(1.0, 1.8), rng.uniform(-0.45, 0.45)
+        self.target = np.array([dist * np.cos(ang), dist * np.sin(ang), 0.002])
+        set_mocap(model, data, "goal", self.target)
+        return str(rng.choice(self.templates))
+
+    def _pelvis(self, data):
+        return data.body("pelvis").xpos.copy()
+
+    def success(self, model, data):
+        return bool(np.linalg.norm(self._pelvis(data)[:2] - self.target[:2]) < 0.2)
+
+    def plan(self, model, data):
+        p = self._pelvis(data)
+        mat = data.body("pelvis").xmat.reshape(3, 3)
+        yaw = np.arctan2(mat[1, 0], mat[0, 0])
+        delta = self.target[:2] - p[:2]
+        dist, bearing = np.linalg.norm(delta), np.arctan2(delta[1], delta[0]) - yaw
+        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+        vx = np.clip(1.2 * dist, 0.0, 0.5) * max(0.0, np.cos(bearing))
+        return Waypoints(base_cmd=np.array([vx, 0.0, np.clip(2.0 * bearing, -1.0, 1.0)]))
+
+
+TASKS: dict[str, type[Task]] = {t.name: t for t in (Reach, Push, PushColor, LiftBox, WalkTo)}
+
+
+def make_task(name: str) -> Task:
+    if name not in TASKS:
+        raise ValueError(f"unknown task {name!r}; expected one of {sorted(TASKS)}")
+    return TASKS[name]()
+
+
