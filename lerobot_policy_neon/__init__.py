@@ -6,6 +6,7 @@ light: every LeRobot CLI imports it at start-up, so models load only when a poli
 
 from .configuration_neon import NeonConfig
 from .processor_neon import NeonTaskProcessorStep
+from .sim.env_config import NeonG1EnvConfig
 
-__all__ = ["NeonConfig", "NeonTaskProcessorStep"]
+__all__ = ["NeonConfig", "NeonG1EnvConfig", "NeonTaskProcessorStep"]
 __version__ = "0.2.0"

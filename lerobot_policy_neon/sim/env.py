@@ -31,28 +31,46 @@ def _quat_of(mat: np.ndarray) -> np.ndarray:
 class NeonG1Env(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, task: str = "reach", control_mode: str = "arms_only", fps: int = 10, image_size: int = 128,
-                 cameras: tuple[str, ...] = ("ego_view",), eef_state: bool = False, render_size: int = 256,
-                 render_mode: str = "rgb_array"):
+    def __init__(
+        self,
+        task: str = "reach",
+        control_mode: str = "arms_only",
+        fps: int = 10,
+        image_size: int = 128,
+        cameras: tuple[str, ...] = ("ego_view",),
+        eef_state: bool = False,
+        render_size: int = 256,
+        render_mode: str = "rgb_array",
+    ):
         self.task_obj = make_task(task)
         if control_mode == "whole_body" and not self.task_obj.whole_body_ok:
-            raise ValueError(f"task {task!r} needs the locomotion commands; use control_mode arms_only or upper_body")
+            raise ValueError(
+                f"task {task!r} needs the locomotion commands; use control_mode arms_only or upper_body"
+            )
         self.task = task
         self.task_description = ""
         self.control_mode = control_mode
         self.names = action_names(control_mode)
-        self.model = build_model(self.task_obj.scene, "floating" if control_mode == "whole_body" else "planar")
+        self.model = build_model(
+            self.task_obj.scene, "floating" if control_mode == "whole_body" else "planar"
+        )
         self.data = mujoco.MjData(self.model)
         self.ix = G1Indices(self.model)
         self.n_substeps = max(1, round(1.0 / (fps * self.model.opt.timestep)))
         self.metadata = {**self.metadata, "render_fps": fps}
-        self.image_size, self.cameras, self.render_size, self.render_mode = image_size, tuple(cameras), render_size, render_mode
+        self.image_size, self.cameras, self.render_size, self.render_mode = (
+            image_size,
+            tuple(cameras),
+            render_size,
+            render_mode,
+        )
         self.eef_state = eef_state
         lo, hi = limits(self.names)
         self.action_space = gym.spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
         obs = {
-            "pixels": gym.spaces.Dict({c: gym.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8)
-                                       for c in self.cameras}),
+            "pixels": gym.spaces.Dict(
+                {c: gym.spaces.Box(0, 255, (image_size, image_size, 3), np.uint8) for c in self.cameras}
+            ),
             "agent_pos": gym.spaces.Box(-np.inf, np.inf, (len(self.names),), np.float32),
         }
         if eef_state:
@@ -107,8 +125,10 @@ class NeonG1Env(gym.Env):
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (len(self.names),):
-            raise ValueError(f"action has shape {a.shape}, expected ({len(self.names)},) for control_mode "
-                             f"{self.control_mode!r}: {list(self.names)}")
+            raise ValueError(
+                f"action has shape {a.shape}, expected ({len(self.names)},) for control_mode "
+                f"{self.control_mode!r}: {list(self.names)}"
+            )
         bad = [self.names[i] for i in np.flatnonzero(~np.isfinite(a))]
         if bad:
             raise ValueError(f"action contains NaN/inf for {bad}")
@@ -188,11 +208,18 @@ class NeonG1Env(gym.Env):
         return r.render().copy()
 
     def _obs(self) -> dict:
-        obs = {"pixels": {c: self._render(c, self.image_size) for c in self.cameras}, "agent_pos": self.state()}
+        obs = {
+            "pixels": {c: self._render(c, self.image_size) for c in self.cameras},
+            "agent_pos": self.state(),
+        }
         if self.eef_state:
             obs["eef_state"] = self.eef()
         return obs
 
     def _info(self, success: bool, fell: bool = False) -> dict:
-        return {"is_success": bool(success), "fell": bool(fell), "task": self.task_description,
-                **self.task_obj.info()}
+        return {
+            "is_success": bool(success),
+            "fell": bool(fell),
+            "task": self.task_description,
+            **self.task_obj.info(),
+        }

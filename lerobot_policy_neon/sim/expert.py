@@ -22,14 +22,20 @@ class ScriptedExpert:
     def __init__(self, model, control_mode: str, control_dt: float):
         self.model, self.dt, self.names = model, control_dt, action_names(control_mode)
         self.config = mink.Configuration(model)
-        self.hands = {s: mink.FrameTask(f"{s}_hand", "site", position_cost=1.0, orientation_cost=0.15,
-                                        lm_damping=1e-2) for s in ("left", "right")}
+        self.hands = {
+            s: mink.FrameTask(f"{s}_hand", "site", position_cost=1.0, orientation_cost=0.15, lm_damping=1e-2)
+            for s in ("left", "right")
+        }
         self.posture = mink.PostureTask(model, cost=1e-3)
         arm = [j for j in JOINTS if j.group.endswith("_arm")]
         arm_dofs = {int(model.jnt_dofadr[model.joint(j.mjcf).id]) for j in arm}
-        self.freeze = mink.DofFreezingTask(model, dof_indices=[i for i in range(model.nv) if i not in arm_dofs])
-        self.limits = [mink.ConfigurationLimit(model),
-                       mink.VelocityLimit(model, {j.mjcf: JOINT_SPEED for j in arm})]
+        self.freeze = mink.DofFreezingTask(
+            model, dof_indices=[i for i in range(model.nv) if i not in arm_dofs]
+        )
+        self.limits = [
+            mink.ConfigurationLimit(model),
+            mink.VelocityLimit(model, {j.mjcf: JOINT_SPEED for j in arm}),
+        ]
         self.qadr = {j.key: int(model.jnt_qposadr[model.joint(j.mjcf).id]) for j in JOINTS}
 
     def reset(self, data) -> None:
@@ -51,14 +57,23 @@ class ScriptedExpert:
             rot = mink.SO3.from_matrix(data.body("pelvis").xmat.reshape(3, 3))
             frame_task.set_target(mink.SE3.from_rotation_and_translation(rot, hand + step))
         for _ in range(IK_ITERS):
-            vel = mink.solve_ik(self.config, [*self.hands.values(), self.posture], self.dt / IK_ITERS, "daqp",
-                                damping=1e-3, limits=self.limits, constraints=[self.freeze])
+            vel = mink.solve_ik(
+                self.config,
+                [*self.hands.values(), self.posture],
+                self.dt / IK_ITERS,
+                "daqp",
+                damping=1e-3,
+                limits=self.limits,
+                constraints=[self.freeze],
+            )
             self.config.integrate_inplace(vel, self.dt / IK_ITERS)
         q = self.config.q
         out = []
         for name in self.names:
             if name in JOINT_BY_KEY:
-                out.append(q[self.qadr[name]] if JOINT_BY_KEY[name].group.endswith("_arm") else STAND_POSE[name])
+                out.append(
+                    q[self.qadr[name]] if JOINT_BY_KEY[name].group.endswith("_arm") else STAND_POSE[name]
+                )
             else:
                 cmd = wp.base_cmd if wp.base_cmd is not None else np.zeros(3)
                 out.append(cmd[("loco.vx", "loco.vy", "loco.yaw_rate").index(name)])

@@ -26,9 +26,11 @@ def _planar(spec: mujoco.MjSpec) -> None:
     pelvis = spec.body("pelvis")
     spec.delete(pelvis.joints[0])
     pelvis.pos = [0, 0, PELVIS_HEIGHT]
-    for name, jtype, axis in (("base_x", mujoco.mjtJoint.mjJNT_SLIDE, (1, 0, 0)),
-                              ("base_y", mujoco.mjtJoint.mjJNT_SLIDE, (0, 1, 0)),
-                              ("base_yaw", mujoco.mjtJoint.mjJNT_HINGE, (0, 0, 1))):
+    for name, jtype, axis in (
+        ("base_x", mujoco.mjtJoint.mjJNT_SLIDE, (1, 0, 0)),
+        ("base_y", mujoco.mjtJoint.mjJNT_SLIDE, (0, 1, 0)),
+        ("base_yaw", mujoco.mjtJoint.mjJNT_HINGE, (0, 0, 1)),
+    ):
         j = pelvis.add_joint(name=name, type=jtype, axis=list(axis))
         j.armature, j.frictionloss = 0.0, 0.0
     for name in BASE_JOINTS:
@@ -46,7 +48,9 @@ def build_model(scene: str, base: str) -> mujoco.MjModel:
     """scene: 'table' | 'floor'; base: 'planar' | 'floating'."""
     path = ASSETS / f"scene_{scene}.xml"
     if not path.is_file():
-        raise ValueError(f"no scene {scene!r}; available: {sorted(p.stem[6:] for p in ASSETS.glob('scene_*.xml'))}")
+        raise ValueError(
+            f"no scene {scene!r}; available: {sorted(p.stem[6:] for p in ASSETS.glob('scene_*.xml'))}"
+        )
     spec = mujoco.MjSpec.from_file(str(path))
     for key in list(spec.keys):
         spec.delete(key)

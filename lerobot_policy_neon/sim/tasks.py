@@ -84,13 +84,18 @@ def _advance(task: Task, hand: np.ndarray, target: np.ndarray, tol: float = 0.02
 class Reach(Task):
     name = "reach"
     max_steps = 50
-    templates = ("touch the red marker with your {hand} hand", "reach the red dot with the {hand} hand",
-                 "use your {hand} hand to touch the red ball")
+    templates = (
+        "touch the red marker with your {hand} hand",
+        "reach the red dot with the {hand} hand",
+        "use your {hand} hand to touch the red ball",
+    )
 
     def _reset(self, model, data, rng):
         self.hand = str(rng.choice(["left", "right"]))
         sign = 1.0 if self.hand == "left" else -1.0  # the named hand may cross the midline a little
-        self.target = np.array([rng.uniform(0.26, 0.36), sign * rng.uniform(-0.06, 0.2), rng.uniform(0.80, 0.92)])
+        self.target = np.array(
+            [rng.uniform(0.26, 0.36), sign * rng.uniform(-0.06, 0.2), rng.uniform(0.80, 0.92)]
+        )
         set_mocap(model, data, "marker", self.target)
         set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
         return str(rng.choice(self.templates)).format(hand=self.hand)
@@ -111,8 +116,11 @@ class Push(Task):
     name = "push"
     max_steps = 80
     block = "block_red"
-    templates = ("push the block into the white circle", "slide the block onto the goal",
-                 "push the block forward onto the white target")
+    templates = (
+        "push the block into the white circle",
+        "slide the block onto the goal",
+        "push the block forward onto the white target",
+    )
 
     def _place_goal(self, model, data, rng, start):
         self.goal = start + np.array([rng.uniform(0.08, 0.12), 0.0, 0.0])
@@ -160,16 +168,23 @@ class PushColor(Push):
 
     name = "push_color"
     max_steps = 80
-    templates = ("push the {color} block forward past the white line", "slide the {color} cube onto the line",
-                 "move the {color} block forward to the white strip")
+    templates = (
+        "push the {color} block forward past the white line",
+        "slide the {color} cube onto the line",
+        "move the {color} block forward to the white strip",
+    )
 
     def _reset(self, model, data, rng):
         ys = np.array([-0.16, 0.0, 0.16]) + rng.uniform(-0.02, 0.02, size=3)
         order = rng.permutation(3)
         x = rng.uniform(0.27, 0.29)
         for k, i in enumerate(order):
-            set_free_body(model, data, f"block_{COLORS[i]}", (x + rng.uniform(-0.01, 0.01), ys[k],
-                                                              TABLE_TOP + BLOCK_HALF))
+            set_free_body(
+                model,
+                data,
+                f"block_{COLORS[i]}",
+                (x + rng.uniform(-0.01, 0.01), ys[k], TABLE_TOP + BLOCK_HALF),
+            )
         self.color = COLORS[int(rng.integers(3))]
         self.block = f"block_{self.color}"
         start = data.qpos[model.jnt_qposadr[model.body(self.block).jntadr[0]] :][:3].copy()
@@ -178,7 +193,11 @@ class PushColor(Push):
         set_mocap(model, data, "line", (self.line_x, 0.0, TABLE_TOP + 0.001))
         set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
         set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
-        self.hand = "left" if start[1] > 0.05 else ("right" if start[1] < -0.05 else str(rng.choice(["left", "right"])))
+        self.hand = (
+            "left"
+            if start[1] > 0.05
+            else ("right" if start[1] < -0.05 else str(rng.choice(["left", "right"])))
+        )
         return str(rng.choice(self.templates)).format(color=self.color)
 
     def crossed(self, data, block) -> bool:
@@ -197,8 +216,11 @@ class LiftBox(Task):
 
     name = "lift_box"
     max_steps = 90
-    templates = ("lift the yellow box with both hands", "pick up the box using both hands",
-                 "raise the box off the table")
+    templates = (
+        "lift the yellow box with both hands",
+        "pick up the box using both hands",
+        "raise the box off the table",
+    )
 
     def _reset(self, model, data, rng):
         self.start = np.array([rng.uniform(0.33, 0.37), rng.uniform(-0.03, 0.03), TABLE_TOP + BOX_HALF[2]])
@@ -275,5 +297,3 @@ def make_task(name: str) -> Task:
     if name not in TASKS:
         raise ValueError(f"unknown task {name!r}; expected one of {sorted(TASKS)}")
     return TASKS[name]()
-
-

@@ -1,0 +1,113 @@
+"""Roll the scripted expert in the sim and write a LeRobot v3 dataset (video, state, action, task).
+
+Feature keys match what `lerobot-eval --env.type=neon_g1` feeds a policy, and the state/action
+names follow LeRobot's unitree_g1 keys, so the same training command works on sim and real data.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from ..g1.embodiment import action_names
+
+
+def dataset_features(
+    control_mode: str, image_size: int, cameras=("ego_view",), eef_state: bool = False
+) -> dict:
+    names = list(action_names(control_mode))
+    feats = {
+        f"observation.images.{c}": {
+            "dtype": "video",
+            "shape": (image_size, image_size, 3),
+            "names": ["height", "width", "channels"],
+        }
+        for c in cameras
+    }
+    feats["observation.state"] = {"dtype": "float32", "shape": (len(names),), "names": names}
+    feats["action"] = {"dtype": "float32", "shape": (len(names),), "names": names}
+    if eef_state:
+        feats["observation.eef_state"] = {
+            "dtype": "float32",
+            "shape": (14,),
+            "names": [
+                f"{s}_hand.{k}" for s in ("left", "right") for k in ("x", "y", "z", "qw", "qx", "qy", "qz")
+            ],
+        }
+    return feats
+
+
+def frame_from_obs(obs: dict, action: np.ndarray, task: str) -> dict:
+    frame = {f"observation.images.{c}": img for c, img in obs["pixels"].items()}
+    frame["observation.state"] = obs["agent_pos"].astype(np.float32)
+    if "eef_state" in obs:
+        frame["observation.eef_state"] = obs["eef_state"].astype(np.float32)
+    frame["action"] = np.asarray(action, dtype=np.float32)
+    frame["task"] = task
+    return frame
+
+
+def record_expert(
+    root: str | Path,
+    task: str,
+    n_episodes: int,
+    *,
+    control_mode: str = "arms_only",
+    image_size: int = 128,
+    fps: int = 10,
+    seed: int = 0,
+    repo_id: str | None = None,
+    eef_state: bool = False,
+    only_successes: bool = True,
+    progress: bool = True,
+) -> dict:
+    """Record `n_episodes` expert episodes (seeds seed, seed+1, ...); failed ones are skipped
+    (and reported) unless only_successes is False. Returns counts."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from .env import NeonG1Env
+    from .expert import ScriptedExpert
+
+    env = NeonG1Env(task=task, control_mode=control_mode, fps=fps, image_size=image_size, eef_state=eef_state)
+    expert = ScriptedExpert(env.model, control_mode, 1.0 / fps)
+    ds = LeRobotDataset.create(
+        repo_id=repo_id or f"neon/sim_{task}",
+        fps=fps,
+        root=root,
+        robot_type="unitree_g1",
+        features=dataset_features(control_mode, image_size, env.cameras, eef_state),
+        use_videos=True,
+    )
+    kept = failed = 0
+    seed_i = seed
+    bar = tqdm(total=n_episodes, desc=f"recording {task}", disable=not progress)
+    while kept < n_episodes:
+        obs, _ = env.reset(seed=seed_i)
+        seed_i += 1
+        expert.reset(env.data)
+        frames, success = [], False
+        for _ in range(env.task_obj.max_steps):
+            action = expert.act(env.data, env.task_obj)
+            frames.append(frame_from_obs(obs, action, env.task_description))
+            obs, _, terminated, _, info = env.step(action)
+            success = info["is_success"]
+            if terminated:
+                break
+        if success or not only_successes:
+            for f in frames:
+                ds.add_frame(f)
+            ds.save_episode()
+            kept += 1
+            bar.update(1)
+        else:
+            failed += 1
+            if failed > n_episodes:
+                raise RuntimeError(
+                    f"the expert failed {failed} episodes of {task!r}; the task setup is broken"
+                )
+    bar.close()
+    ds.finalize()
+    env.close()
+    return {"episodes": kept, "expert_failures_skipped": failed, "frames": ds.num_frames}

@@ -1,0 +1,71 @@
+"""Sim data -> lerobot-train -> lerobot-eval, all through the real LeRobot CLIs (subprocess)."""
+
+import json
+
+import pytest
+from helpers import run_cli
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_policy_neon.sim.record import record_expert
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def reach_dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sim") / "reach"
+    counts = record_expert(root, "reach", 6, image_size=64, seed=0, progress=False)
+    assert counts["episodes"] == 6
+    return root
+
+
+def test_recorded_dataset_has_unitree_g1_keys(reach_dataset):
+    ds = LeRobotDataset("neon/sim_reach", root=reach_dataset, video_backend="pyav")
+    names = ds.meta.features["observation.state"]["names"]
+    assert names[0] == "kLeftShoulderPitch.q" and names[-3:] == ["loco.vx", "loco.vy", "loco.yaw_rate"]
+    assert ds.meta.features["action"]["names"] == names
+    assert "observation.images.ego_view" in ds.meta.video_keys and ds.num_episodes == 6
+    assert isinstance(ds[0]["task"], str) and "hand" in ds[0]["task"]
+
+
+def test_lerobot_eval_runs_a_neon_checkpoint_in_the_sim(reach_dataset, tmp_path):
+    run_cli(
+        "lerobot-train",
+        [
+            "--policy.type=neon",
+            "--policy.backbone=tiny:torchvision",
+            "--policy.image_size=64",
+            "--policy.hidden_dim=64",
+            "--policy.n_heads=4",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--dataset.repo_id=neon/sim_reach",
+            f"--dataset.root={reach_dataset}",
+            "--dataset.video_backend=pyav",
+            "--steps=2",
+            "--batch_size=4",
+            "--save_freq=2",
+            f"--output_dir={tmp_path / 'train'}",
+            "--num_workers=0",
+            "--wandb.enable=false",
+        ],
+    )
+    ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
+    out = tmp_path / "eval"
+    run_cli(
+        "lerobot-eval",
+        [
+            f"--policy.path={ckpt}",
+            "--env.type=neon_g1",
+            "--env.task=reach",
+            "--env.image_size=64",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
+            f"--output_dir={out}",
+            "--policy.device=cpu",
+        ],
+    )
+    info = json.loads((out / "eval_info.json").read_text())
+    assert info["overall"]["n_episodes"] == 2 and 0.0 <= info["overall"]["pc_success"] <= 100.0
+    videos = list((out / "videos").rglob("*.mp4"))
+    assert videos and videos[0].stat().st_size > 1000
