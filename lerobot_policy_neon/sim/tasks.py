@@ -238,7 +238,6 @@ class LiftBox(Task):
         lh, rh = _hand(data, "left"), _hand(data, "right")
         side = BOX_HALF[1] + PALM_HALF[1]
         open_, squeeze = side + 0.06, side - 0.015
-        z = c[2]
         phases = [
             (c + [0, open_, 0.10], c + [0, -open_, 0.10]),
             (c + [0, open_, 0.0], c + [0, -open_, 0.0]),
