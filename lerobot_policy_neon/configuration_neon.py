@@ -72,6 +72,9 @@ class NeonConfig(PreTrainedConfig):
     softcap: float = 5.0  # c in c * tanh(x / c) on the (normalised) action output; 0 disables
     dropout: float = 0.0
 
+    # Train from a frozen-backbone feature cache (`neon cache-features`); live frames at inference.
+    feature_cache: str | None = None
+
     # Optional modalities (encoders arrive with their issues; the switches are part of the config).
     use_eef_state: bool = False
     use_lidar: bool = False

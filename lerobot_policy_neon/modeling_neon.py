@@ -13,7 +13,7 @@ from lerobot.utils.device_utils import resolve_safetensors_device
 from torch import Tensor, nn
 
 from .configuration_neon import NeonConfig
-from .model.backbones import build_backbone
+from .model.backbones import build_backbone, has_pretrained_source
 from .model.golf import GolfHead
 from .model.layers import MLPEncoder
 
@@ -26,13 +26,20 @@ class NeonPolicy(PreTrainedPolicy):
 
     def __init__(self, config: NeonConfig, dataset_stats=None, dataset_meta=None, **kwargs):
         super().__init__(config)
+        self.cache = _open_cache(config)
         config.validate_features()
         if dataset_meta is not None:
             _check_action_names(config, dataset_meta)
         self.config = config
-        self.backbone = build_backbone(config)
+        # With a cache, a backbone rebuildable from its public source is only built when live frames
+        # arrive (eval, serving); a random twin is built now, since its weights go into the checkpoint.
+        if self.cache is None or not has_pretrained_source(config):
+            self.backbone = build_backbone(config)
+            hidden = self.backbone.hidden_size
+        else:
+            hidden = self.cache.hidden_size
         d = config.hidden_dim
-        self.token_proj = nn.Sequential(nn.Linear(self.backbone.hidden_size, d), nn.RMSNorm(d))
+        self.token_proj = nn.Sequential(nn.Linear(hidden, d), nn.RMSNorm(d))
         self.state_dim = config.input_features[OBS_STATE].shape[-1]
         self.proprio = MLPEncoder(self.state_dim, d)
         self.head = GolfHead(
@@ -59,8 +66,14 @@ class NeonPolicy(PreTrainedPolicy):
         self._frames: deque[Tensor] = deque(maxlen=span)
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        frames, state, text = self._inputs(batch, live=False)
-        memory, mask = self._memory(frames, text)
+        if self.cache is not None and not any(k in batch for k in self.config.cameras):
+            state, text = self._state_and_text(batch)
+            tokens, mask = self.cache.lookup(batch["index"], text, self.config.observation_delta_indices)
+            device = self.token_proj[0].weight.device
+            memory, mask = self.token_proj(tokens.to(device)), mask.to(device)
+        else:
+            frames, state, text = self._inputs(batch, live=False)
+            memory, mask = self._memory(frames, text)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
         per_sample = self.head.loss(
@@ -96,6 +109,16 @@ class NeonPolicy(PreTrainedPolicy):
         missing = [k for k in cfg.cameras if k not in batch]
         if missing:
             raise KeyError(f"observation is missing camera(s) {missing}; this policy expects {cfg.cameras}")
+        state, text = self._state_and_text(batch)
+        frames = [self._resize(batch[k]) for k in cfg.cameras]
+        if live:
+            frames = self._window(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
+        else:
+            frames = torch.stack([f if f.ndim == 5 else f[:, None] for f in frames], dim=2)
+        return frames, state, text
+
+    def _state_and_text(self, batch: dict[str, Tensor]) -> tuple[Tensor, list[str]]:
+        cfg = self.config
         if OBS_STATE not in batch:
             raise KeyError(f"observation is missing {OBS_STATE!r} (expected {self.state_dim} values)")
         state = batch[OBS_STATE]
@@ -116,12 +139,7 @@ class NeonPolicy(PreTrainedPolicy):
             )
         if len(text) != state.shape[0]:
             raise ValueError(f"batch[{TASK!r}] has {len(text)} instructions for a batch of {state.shape[0]}")
-        frames = [self._resize(batch[k]) for k in cfg.cameras]
-        if live:
-            frames = self._window(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
-        else:
-            frames = torch.stack([f if f.ndim == 5 else f[:, None] for f in frames], dim=2)
-        return frames, state, list(text)
+        return state, list(text)
 
     def _resize(self, img: Tensor) -> Tensor:
         s = self.config.image_size
@@ -148,6 +166,8 @@ class NeonPolicy(PreTrainedPolicy):
         return torch.stack(picked, dim=1)
 
     def _memory(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+        if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
+            self.backbone = build_backbone(self.config).to(self.token_proj[0].weight.device)
         tokens, mask = self.backbone(frames, text)
         return self.token_proj(tokens.float()), mask
 
@@ -155,7 +175,7 @@ class NeonPolicy(PreTrainedPolicy):
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """Frozen pretrained backbone weights are referenced by id/revision in config.json, not saved."""
         state = self.state_dict() if state_dict is None else state_dict
-        if self.backbone.pretrained_source:
+        if has_pretrained_source(self.config):
             state = {k: v for k, v in state.items() if not k.startswith("backbone.")}
         state = {k: v.contiguous() for k, v in state.items()}
         super()._save_pretrained(save_directory, state_dict=state)
@@ -168,7 +188,7 @@ class NeonPolicy(PreTrainedPolicy):
 
         state = load_file(model_file, device=resolve_safetensors_device(map_location))
         missing, unexpected = model.load_state_dict(state, strict=False)
-        allowed = "backbone." if model.backbone.pretrained_source else None
+        allowed = "backbone." if has_pretrained_source(model.config) else None
         missing = [k for k in missing if not (allowed and k.startswith(allowed))]
         if missing or unexpected:
             raise RuntimeError(
@@ -179,6 +199,28 @@ class NeonPolicy(PreTrainedPolicy):
 
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+
+def _open_cache(config: NeonConfig):
+    """Open and check `config.feature_cache`; give the policy the cached cameras as inputs (a cached
+    dataset has no videos, but the checkpoint must expect live frames from them)."""
+    if not config.feature_cache:
+        return None
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    from .data.feature_cache import FeatureCache
+
+    if not (Path(config.feature_cache) / "cache.json").is_file() and config.camera_keys and all(
+        k in config.input_features for k in config.camera_keys
+    ):
+        return None  # a checkpoint trained from a cache, now used on live frames (eval, serving)
+    cache = FeatureCache(config.feature_cache)
+    if not config.camera_keys:
+        config.camera_keys = list(cache.identity["cameras"])
+    cache.check(config)
+    for cam, (h, w, c) in cache.camera_shapes.items():
+        config.input_features.setdefault(cam, PolicyFeature(FeatureType.VISUAL, (c, h, w)))
+    return cache
 
 
 def _check_action_names(config: NeonConfig, dataset_meta) -> None:

@@ -15,6 +15,7 @@ def clip(b=2, t=4, v=1, size=56, seed=0):
 
 
 def qwen(**kw):
+    torch.manual_seed(0)  # same random twin for every call (build_backbone seeds it the same way)
     bb = QwenVideoBackbone(
         "tiny:qwen2_5_vl", None, select_layer=kw.pop("select_layer", 2), image_size=56, **kw
     )

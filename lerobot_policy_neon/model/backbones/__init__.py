@@ -6,6 +6,8 @@ anything else is a Hub id or local path whose checkpoint config (`model_type`) p
 
 from __future__ import annotations
 
+import torch
+
 from .base import Backbone
 
 # checkpoint config `model_type` -> family
@@ -32,16 +34,23 @@ def detect_family(backbone: str, revision: str | None = None) -> str:
 
 
 def build_backbone(cfg) -> Backbone:
-    """Build the frozen backbone a NeonConfig names (downloads only for Hub ids not in the cache)."""
+    """Build the frozen backbone a NeonConfig names (downloads only for Hub ids not in the cache).
+    Random twins are seeded, so the same config always gives the same weights."""
+    with torch.random.fork_rng():
+        torch.manual_seed(0)
+        return _build(cfg)
+
+
+def _build(cfg) -> Backbone:
     family = cfg.backbone_family or detect_family(cfg.backbone, cfg.backbone_revision)
     if family == "torchvision":
         from .torchvision_cnn import TorchvisionBackbone
 
         if cfg.backbone == "tiny:torchvision":
             # A random ResNet18 keeps signal through depth (random MobileNetV2 features vanish).
-            return TorchvisionBackbone("resnet18", "tiny:bert", pretrained=False)
+            return TorchvisionBackbone("resnet18", "tiny:bert", pretrained=False, name=cfg.backbone)
         arch = cfg.backbone.removeprefix("torchvision:")
-        return TorchvisionBackbone(arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights)
+        return TorchvisionBackbone(arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights, name=cfg.backbone)
     if family == "qwen2_5_vl":
         from .qwen2_5_vl import QwenVideoBackbone
 
@@ -51,4 +60,13 @@ def build_backbone(cfg) -> Backbone:
     raise ValueError(f"backbone_family={family!r} is not supported; expected one of torchvision, qwen2_5_vl")
 
 
-__all__ = ["Backbone", "build_backbone", "detect_family"]
+def has_pretrained_source(cfg) -> bool:
+    """Whether the backbone's weights can be rebuilt from a public source (so need not be saved)."""
+    if cfg.backbone.startswith("tiny:"):
+        return False
+    if cfg.backbone.startswith("torchvision:"):
+        return cfg.pretrained_backbone_weights and not cfg.text_encoder.startswith("tiny:")
+    return True
+
+
+__all__ = ["Backbone", "build_backbone", "detect_family", "has_pretrained_source"]

@@ -21,6 +21,9 @@ class Backbone(nn.Module):
     # True when the weights come from a pretrained source (Hub id, local checkpoint, torchvision
     # weights) and so are not duplicated into the policy checkpoint; False for random twins.
     pretrained_source: bool = False
+    # True when a frame's features do not depend on the rest of the window (CNN per frame): the
+    # feature cache then stores frames and assembles windows at lookup time.
+    per_frame: bool = False
 
     def identity(self) -> dict:
         """Everything that changes the features, for cache keys and model cards."""

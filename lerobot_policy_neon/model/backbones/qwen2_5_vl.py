@@ -100,7 +100,6 @@ class QwenVideoBackbone(Backbone):
         self.name, self.revision, self.image_size = name, revision, image_size
         if name == TINY_ID:
             self.processor = tiny_processor()
-            torch.manual_seed(0)
             full = Qwen2_5_VLForConditionalGeneration(tiny_config(self.processor.tokenizer)).to(
                 _DTYPES[dtype]
             )

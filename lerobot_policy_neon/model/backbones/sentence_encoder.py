@@ -17,7 +17,6 @@ def _tiny_bert() -> tuple[nn.Module, object]:
     tokenizer = build_char_tokenizer(
         ["[PAD]", "[UNK]", "[CLS]", "[SEP]"], pad_token="[PAD]", unk_token="[UNK]"
     )
-    torch.manual_seed(0)
     cfg = BertConfig(
         vocab_size=len(tokenizer),
         hidden_size=32,

@@ -35,10 +35,10 @@ def _sinusoid(idx: Tensor, dim: int) -> Tensor:
 
 class TorchvisionBackbone(Backbone):
     family = "torchvision"
+    per_frame = True  # features of a frame do not depend on its window: the cache stores frames
 
-    def __init__(
-        self, arch: str, text_encoder: str, pretrained: bool = True, text_revision: str | None = None
-    ):
+    def __init__(self, arch: str, text_encoder: str, pretrained: bool = True, text_revision: str | None = None,
+                 name: str | None = None):
         super().__init__()
         if arch not in ARCHS:
             raise ValueError(
@@ -46,7 +46,7 @@ class TorchvisionBackbone(Backbone):
             )
         ctor, weights, channels, trunk = ARCHS[arch]
         model = getattr(torchvision.models, ctor)(weights=weights if pretrained else None)
-        self.arch, self.pretrained = arch, pretrained
+        self.arch, self.pretrained, self.name = arch, pretrained, name or f"torchvision:{arch}"
         self.trunk = trunk(model)
         self.text = SentenceEncoder(text_encoder, revision=text_revision)
         self.c_img, self.c_text = channels, self.text.hidden_size
@@ -60,29 +60,44 @@ class TorchvisionBackbone(Backbone):
     def identity(self) -> dict:
         return {
             "family": self.family,
-            "id": f"torchvision:{self.arch}",
+            "id": self.name,
+            "arch": self.arch,
             "weights": "IMAGENET1K_V1" if self.pretrained else "random",
             "text_encoder": self.text.name,
             "text_revision": self.text.revision,
         }
 
-    def _position_code(self, t: int, v: int, h: int, w: int, device) -> Tensor:
-        grid = torch.stack(
-            torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w), indexing="ij"),
-            dim=-1,
-        ).reshape(-1, 4)
-        code = torch.cat([_sinusoid(grid[:, i], POS_DIM // 4) for i in range(4)], dim=-1)
-        return code.to(device)  # (t*v*h*w, POS_DIM)
+    def encode_frames(self, frames: Tensor) -> Tensor:
+        """(B, V, C, H, W) in [0, 1] -> per-frame CNN features (B, V, h'*w', C_img)."""
+        b, v, c, h, w = frames.shape
+        x = (frames.reshape(b * v, c, h, w).to(self.mean.dtype) - self.mean) / self.std
+        feat = self.trunk(x)
+        return feat.flatten(2).transpose(1, 2).reshape(b, v, -1, self.c_img)
 
-    def encode(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
-        b, t, v, c, h, w = frames.shape
-        x = (frames.reshape(b * t * v, c, h, w) - self.mean) / self.std
-        feat = self.trunk(x.to(self.mean.dtype))  # (b t v, C, h', w')
-        hh, ww = feat.shape[-2:]
-        img = feat.reshape(b, t, v, self.c_img, hh, ww).permute(0, 1, 2, 4, 5, 3).reshape(b, -1, self.c_img)
-        pos = self._position_code(t, v, hh, ww, img.device).to(img.dtype).expand(b, -1, -1)
-        img_tokens = torch.cat([img, pos, img.new_zeros(b, img.shape[1], self.c_text)], dim=-1)
-        txt = self.text(text).to(img.dtype)
-        txt_token = torch.cat([img.new_zeros(b, 1, self.c_img + POS_DIM), txt[:, None]], dim=-1)
+    def embed_text(self, text: list[str]) -> Tensor:
+        return self.text(text)
+
+    @staticmethod
+    def assemble(frame_feats: Tensor, text_emb: Tensor) -> tuple[Tensor, Tensor]:
+        """Per-frame features (B, T, V, n, C_img) + sentence embeddings (B, C_text) -> tokens, mask."""
+        b, t, v, n, c_img = frame_feats.shape
+        side = round(n**0.5)
+        img = frame_feats.reshape(b, t * v * n, c_img)
+        pos = position_code(t, v, side, n // side, img.device).to(img.dtype).expand(b, -1, -1)
+        c_text = text_emb.shape[-1]
+        img_tokens = torch.cat([img, pos, img.new_zeros(b, img.shape[1], c_text)], dim=-1)
+        txt_token = torch.cat([img.new_zeros(b, 1, c_img + POS_DIM), text_emb.to(img.dtype)[:, None]], dim=-1)
         tokens = torch.cat([img_tokens, txt_token], dim=1)
         return tokens, torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device)
+
+    def encode(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+        b, t = frames.shape[:2]
+        feats = self.encode_frames(frames.flatten(0, 1))
+        return self.assemble(feats.reshape(b, t, *feats.shape[1:]), self.embed_text(text))
+
+
+def position_code(t: int, v: int, h: int, w: int, device) -> Tensor:
+    """Fixed sinusoidal code of (frame, camera, row, column) per image token: (t*v*h*w, POS_DIM)."""
+    grid = torch.stack(torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w),
+                                      indexing="ij"), dim=-1).reshape(-1, 4)
+    return torch.cat([_sinusoid(grid[:, i], POS_DIM // 4) for i in range(4)], dim=-1).to(device)

@@ -1,0 +1,103 @@
+"""Training speed of the CPU preset from live frames vs from the feature cache (same machine, one run).
+
+    python benchmarks/cache_speedup.py [--steps 20] [--batch-size 16] [--episodes 20]
+
+Records an expert reach dataset in the sim, builds the cache (timed), then runs the same training
+step (dataloader + preprocessor + forward + backward + AdamW) from live video frames and from the
+cache. Needs MobileNetV2/MiniLM weights in TORCH_HOME / HF_HUB_CACHE. Last line: JSON figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.data.feature_cache import build_feature_cache, fill_features
+from lerobot_policy_neon.modeling_neon import NeonPolicy
+from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
+from lerobot_policy_neon.sim.record import record_expert
+
+REPO = "neon/sim_reach"
+
+
+def policy_config(image_size: int, cache: str | None = None) -> NeonConfig:
+    return NeonConfig(backbone="torchvision:mobilenet_v2", image_size=image_size, device="cpu", feature_cache=cache)
+
+
+def time_training(root: Path, cfg: NeonConfig, steps: int, batch_size: int, workers: int) -> dict:
+    meta = LeRobotDataset(REPO, root=root, video_backend="pyav").meta
+    fill_features(cfg, meta)
+    policy = NeonPolicy(cfg, dataset_meta=meta)
+    fps = meta.fps
+    delta = {k: [i / fps for i in cfg.observation_delta_indices] for k in meta.camera_keys}
+    delta["action"] = [i / fps for i in cfg.action_delta_indices]
+    ds = LeRobotDataset(REPO, root=root, delta_timestamps=delta, video_backend="pyav")
+    pre, _ = make_neon_pre_post_processors(cfg, meta.stats)
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-4)
+    loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, num_workers=workers,
+                                         drop_last=True, persistent_workers=workers > 0)
+    policy.train()
+    times, it = [], iter(loader)
+    for step in range(steps + 2):  # 2 warm-up steps
+        t0 = time.perf_counter()
+        try:
+            batch = next(it)
+        except StopIteration:
+            it = iter(loader)
+            batch = next(it)
+        loss, _ = policy(pre(batch))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        if step >= 2:
+            times.append(time.perf_counter() - t0)
+    s = statistics.median(times)
+    return {"step_s_p50": s, "steps_per_s": 1.0 / s, "samples_per_s": batch_size / s}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--batch-size", type=int, default=16)
+    ap.add_argument("--episodes", type=int, default=20)
+    ap.add_argument("--image-size", type=int, default=128)
+    ap.add_argument("--workers", type=int, default=1)
+    args = ap.parse_args()
+    torch.set_num_threads(2)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) / "reach"
+        record_expert(root, "reach", args.episodes, image_size=args.image_size, seed=0, progress=False)
+        frames = LeRobotDataset(REPO, root=root, video_backend="pyav").num_frames
+        t0 = time.perf_counter()
+        cache = build_feature_cache(policy_config(args.image_size), REPO, root, Path(tmp) / "cache",
+                                    progress=False)
+        build_s = time.perf_counter() - t0
+        size = sum(p.stat().st_size for p in cache.glob("*.safetensors"))
+        live = time_training(root, policy_config(args.image_size), args.steps, args.batch_size, args.workers)
+        cached = time_training(cache / "dataset", policy_config(args.image_size, str(cache)), args.steps,
+                               args.batch_size, args.workers)
+    ratio = cached["steps_per_s"] / live["steps_per_s"]
+    print(f"dataset: {frames} frames, {args.image_size}px, batch {args.batch_size}, window 4 frames")
+    print(f"{'mode':8} {'steps/s':>8} {'samples/s':>10}")
+    for name, r in (("live", live), ("cached", cached)):
+        print(f"{name:8} {r['steps_per_s']:8.2f} {r['samples_per_s']:10.1f}")
+    print(f"speed-up {ratio:.1f}x; cache build {build_s:.1f} s, {size / 1e6:.1f} MB ({size / frames / 1e3:.1f} kB/frame)")
+    print(json.dumps({"live_steps_per_s": round(live["steps_per_s"], 3),
+                      "cached_steps_per_s": round(cached["steps_per_s"], 3),
+                      "live_samples_per_s": round(live["samples_per_s"], 1),
+                      "cached_samples_per_s": round(cached["samples_per_s"], 1), "speedup_x": round(ratio, 1),
+                      "cache_build_s": round(build_s, 1), "cache_MB": round(size / 1e6, 2),
+                      "cache_bytes_per_frame": round(size / frames), "frames": frames,
+                      "image_size": args.image_size, "batch_size": args.batch_size}))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,320 @@
+"""Frozen-backbone feature cache: run the backbone once per dataset, train the decoder from disk.
+
+Layout of a cache directory:
+    cache.json                 identity (everything that changes the features) + layout
+    shard-00000.safetensors    fp16 features of `shard_size` consecutive dataset frames
+    text.safetensors           sentence embeddings per task string (per-frame families)
+    dataset/                   the dataset's metadata and tables without its videos: a LeRobot v3
+                               dataset `lerobot-train --dataset.root=<cache>/dataset` loads without
+                               decoding a single video frame
+
+Per-frame families (the CNN) store one feature map per frame and assemble each window at lookup
+time (the window is 4 frames, so this is 4x smaller than storing windows, and exact). Per-window
+families (video language models, whose tokens depend on the whole clip and the instruction) store
+the backbone's token sequence for the window ending at every frame, padded per shard, with a mask.
+
+Shards are written to a temporary name and renamed when complete, so an interrupted build resumes
+with the shards it has and never reads a torn one. Shard k belongs to rank k % world_size, so
+`accelerate launch` builds a cache identical to a single-process build.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from safetensors import safe_open
+from safetensors.torch import save_file
+from tqdm import tqdm
+
+FORMAT_VERSION = 1
+CACHE_FILE = "cache.json"
+STORE_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
+
+
+class StaleCacheError(ValueError):
+    """The cache on disk was built for a different dataset, backbone or window."""
+
+
+def dataset_fingerprint(root: str | Path) -> str:
+    """Content hash of a LeRobot v3 dataset: its metadata bytes plus every data/video file's size."""
+    root = Path(root)
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if not p.is_file():
+            continue
+        rel = p.relative_to(root).as_posix()
+        h.update(rel.encode())
+        if rel.startswith("meta/"):
+            h.update(p.read_bytes())
+        else:
+            h.update(str(p.stat().st_size).encode())
+    return h.hexdigest()[:16]
+
+
+def cache_identity(cfg, backbone, repo_id: str, root: str | Path, store_dtype: str) -> dict:
+    return {
+        "format": FORMAT_VERSION,
+        "dataset": {"repo_id": repo_id, "fingerprint": dataset_fingerprint(root)},
+        "backbone": backbone.identity(),
+        "image_size": cfg.image_size,
+        "cameras": list(cfg.cameras),
+        "n_obs_frames": cfg.n_obs_frames,
+        "frame_stride": cfg.frame_stride,
+        "store_dtype": store_dtype,
+    }
+
+
+def _diff(a: dict, b: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _diff(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}: cache has {va!r}, now {vb!r}")
+    return out
+
+
+@dataclass
+class CacheLayout:
+    per_frame: bool
+    num_frames: int
+    shard_size: int
+    episodes: list[tuple[int, int]]  # (dataset_from_index, dataset_to_index) per episode
+
+    @property
+    def num_shards(self) -> int:
+        return (self.num_frames + self.shard_size - 1) // self.shard_size
+
+
+def _shard_path(cache: Path, k: int) -> Path:
+    return cache / f"shard-{k:05d}.safetensors"
+
+
+def _window_indices(index: torch.Tensor, deltas: list[int], bounds: torch.Tensor) -> torch.Tensor:
+    """Frame indices of each window, clamped to its episode (as LeRobot pads windows)."""
+    lo, hi = bounds[:, 0:1], bounds[:, 1:2] - 1
+    return torch.clamp(index[:, None] + torch.tensor(deltas)[None], lo, hi)
+
+
+def _episode_bounds(index: torch.Tensor, episodes: list[tuple[int, int]]) -> torch.Tensor:
+    starts = torch.tensor([s for s, _ in episodes])
+    ends = torch.tensor([e for _, e in episodes])
+    ep = torch.searchsorted(starts, index, right=True) - 1
+    return torch.stack([starts[ep], ends[ep]], dim=1)
+
+
+# ------------------------------------------------------------------------------------------ build
+def fill_features(policy_cfg, meta) -> None:
+    """As make_policy does: inputs/outputs from the dataset when the config does not name them."""
+    from lerobot.configs.types import FeatureType
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+
+    feats = dataset_to_policy_features(meta.features)
+    if not policy_cfg.output_features:
+        policy_cfg.output_features = {k: f for k, f in feats.items() if f.type is FeatureType.ACTION}
+    if not policy_cfg.input_features:
+        policy_cfg.input_features = {k: f for k, f in feats.items() if k not in policy_cfg.output_features}
+
+
+def build_feature_cache(policy_cfg, repo_id: str, root: str | Path, out: str | Path, *, batch_size: int = 16,
+                        shard_size: int = 256, store_dtype: str = "float16", rank: int = 0, world_size: int = 1,
+                        device: str = "cpu", progress: bool = True) -> Path:
+    """Compute (or finish computing) the cache; returns its directory. Refuses a stale cache."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from ..model.backbones import build_backbone
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    backbone = build_backbone(policy_cfg).to(device)
+    meta_ds = LeRobotDataset(repo_id, root=root, video_backend="pyav")
+    fill_features(policy_cfg, meta_ds.meta)
+    ident = cache_identity(policy_cfg, backbone, repo_id, root, store_dtype)
+    existing = out / CACHE_FILE
+    if existing.is_file():
+        old = json.loads(existing.read_text())["identity"]
+        if old != ident:
+            raise StaleCacheError(f"{out} holds a cache for another set-up; delete it or choose another "
+                                  f"--output: " + "; ".join(_diff(old, ident)))
+    missing = [c for c in policy_cfg.cameras if c not in meta_ds.meta.video_keys + meta_ds.meta.image_keys]
+    if missing:
+        raise KeyError(f"dataset {repo_id} has no camera {missing}; it has {meta_ds.meta.camera_keys}")
+    eps = meta_ds.meta.episodes
+    layout = CacheLayout(per_frame=backbone.per_frame, num_frames=meta_ds.num_frames, shard_size=shard_size,
+                         episodes=[(int(a), int(b)) for a, b in zip(eps["dataset_from_index"],
+                                                                     eps["dataset_to_index"], strict=True)])
+    if backbone.per_frame:
+        ds = meta_ds
+    else:
+        fps = meta_ds.fps
+        delta = {c: [i / fps for i in policy_cfg.observation_delta_indices] for c in policy_cfg.cameras}
+        ds = LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
+    dtype = STORE_DTYPES[store_dtype]
+    mine = [k for k in range(layout.num_shards) if k % world_size == rank and not _shard_path(out, k).is_file()]
+    bar = tqdm(total=sum(min(shard_size, layout.num_frames - k * shard_size) for k in mine),
+               desc=f"caching features (rank {rank})", disable=not progress, unit="frame")
+    for k in mine:
+        lo, hi = k * shard_size, min((k + 1) * shard_size, layout.num_frames)
+        feats, masks = [], []
+        for start in range(lo, hi, batch_size):
+            items = [ds[i] for i in range(start, min(start + batch_size, hi))]
+            frames = torch.stack([torch.stack([_resize(it[c], policy_cfg.image_size) for c in policy_cfg.cameras],
+                                              dim=-4) for it in items]).to(device)
+            with torch.no_grad():
+                if backbone.per_frame:  # (B, V, C, H, W) -> (B, V, n, C)
+                    feats.append(backbone.encode_frames(frames).to(dtype).cpu())
+                else:  # (B, T, V, C, H, W) -> tokens (B, N, D)
+                    tokens, mask = backbone(frames, [it["task"] for it in items])
+                    feats.append(tokens.to(dtype).cpu())
+                    masks.append(mask.cpu())
+            bar.update(len(items))
+        tensors = {"index": torch.arange(lo, hi)}
+        if backbone.per_frame:
+            tensors["features"] = torch.cat(feats)
+        else:
+            n = max(f.shape[1] for f in feats)
+            tensors["features"] = torch.cat([torch.nn.functional.pad(f, (0, 0, 0, n - f.shape[1])) for f in feats])
+            tensors["mask"] = torch.cat([torch.nn.functional.pad(m, (0, n - m.shape[1])) for m in masks])
+        tmp = out / f".shard-{k:05d}.tmp"
+        save_file(tensors, str(tmp))
+        os.replace(tmp, _shard_path(out, k))
+    bar.close()
+    if world_size > 1 and torch.distributed.is_initialized():
+        torch.distributed.barrier()  # every rank's shards are on disk before rank 0 seals the cache
+    if rank == 0:
+        if backbone.per_frame and not (out / "text.safetensors").is_file():
+            tasks = sorted(meta_ds.meta.tasks.index.tolist())
+            with torch.no_grad():
+                emb = backbone.embed_text(tasks).to(dtype).cpu()
+            _atomic_save({"embeddings": emb}, out / "text.safetensors", {"tasks": json.dumps(tasks)})
+        _write_videoless_dataset(Path(root), out / "dataset", policy_cfg.cameras)
+    if rank == 0 and all(_shard_path(out, k).is_file() for k in range(layout.num_shards)):
+        cams = {c: list(meta_ds.meta.features[c]["shape"]) for c in policy_cfg.cameras}
+        _atomic_write(out / CACHE_FILE, json.dumps({"identity": ident, "layout": layout.__dict__,
+                                                     "camera_shapes": cams, "hidden_size": backbone.hidden_size},
+                                                    indent=2, sort_keys=True))
+    return out
+
+
+def _resize(img: torch.Tensor, size: int) -> torch.Tensor:
+    if img.shape[-2:] == (size, size):
+        return img
+    lead = img.shape[:-3]
+    out = torch.nn.functional.interpolate(img.reshape(-1, *img.shape[-3:]).float(), size=(size, size),
+                                          mode="bilinear", antialias=True, align_corners=False)
+    return out.reshape(*lead, *out.shape[-3:])
+
+
+def _atomic_save(tensors: dict, path: Path, metadata: dict | None = None) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    save_file(tensors, str(tmp), metadata=metadata)
+    os.replace(tmp, path)
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _write_videoless_dataset(src: Path, dst: Path, cameras: list[str]) -> None:
+    """Copy the dataset's meta/ and data/ with the cached cameras removed from its features."""
+    if (dst / "meta" / "info.json").is_file():
+        return
+    tmp = dst.with_name(f".{dst.name}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(src / "meta", tmp / "meta")
+    shutil.copytree(src / "data", tmp / "data")
+    info = json.loads((tmp / "meta" / "info.json").read_text())
+    for c in cameras:
+        info["features"].pop(c, None)
+    (tmp / "meta" / "info.json").write_text(json.dumps(info, indent=4))
+    os.replace(tmp, dst)
+
+
+# ------------------------------------------------------------------------------------------ read
+class FeatureCache:
+    """Reads cached backbone outputs for a batch's dataset frame indices (memory-mapped shards)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        meta_file = self.path / CACHE_FILE
+        if not meta_file.is_file():
+            raise FileNotFoundError(f"{self.path} is not a complete Neon feature cache (no {CACHE_FILE}); "
+                                    f"build it with `neon cache-features` (it resumes where it stopped)")
+        meta = json.loads(meta_file.read_text())
+        self.identity, self.camera_shapes = meta["identity"], meta["camera_shapes"]
+        self.hidden_size = int(meta["hidden_size"])
+        self.layout = CacheLayout(**{**meta["layout"], "episodes": [tuple(e) for e in meta["layout"]["episodes"]]})
+        self._shards: dict[int, object] = {}
+        self._text: dict[str, torch.Tensor] | None = None
+
+    def check(self, cfg) -> None:
+        """Refuse a cache built for another backbone, layer, image size, window or camera set."""
+        want = {"backbone_id": cfg.backbone, "select_layer": cfg.select_layer, "image_size": cfg.image_size,
+                "text_encoder": cfg.text_encoder if cfg.backbone.startswith("torchvision:") else None,
+                "cameras": list(cfg.cameras), "n_obs_frames": cfg.n_obs_frames, "frame_stride": cfg.frame_stride}
+        bb = self.identity["backbone"]
+        have = {"backbone_id": bb["id"], "select_layer": bb.get("select_layer", cfg.select_layer),
+                "text_encoder": bb.get("text_encoder") if cfg.backbone.startswith("torchvision:") else None,
+                "image_size": self.identity["image_size"], "cameras": self.identity["cameras"],
+                "n_obs_frames": self.identity["n_obs_frames"], "frame_stride": self.identity["frame_stride"]}
+        if cfg.select_layer is None:
+            have.pop("select_layer")
+            want.pop("select_layer")
+        problems = _diff(have, want)
+        if problems:
+            raise StaleCacheError(f"feature cache {self.path} does not match this policy: " + "; ".join(problems))
+
+    def check_dataset(self, root: str | Path) -> None:
+        fp = dataset_fingerprint(root)
+        if fp != self.identity["dataset"]["fingerprint"]:
+            raise StaleCacheError(f"feature cache {self.path} was built from another version of the dataset "
+                                  f"(fingerprint {self.identity['dataset']['fingerprint']}, now {fp}); rebuild it")
+
+    def _shard(self, k: int):
+        if k not in self._shards:
+            self._shards[k] = safe_open(str(_shard_path(self.path, k)), "pt")
+        return self._shards[k]
+
+    def _rows(self, index: torch.Tensor, name: str) -> torch.Tensor:
+        s = self.layout.shard_size
+        out = []
+        for i in index.tolist():
+            k = i // s
+            out.append(self._shard(k).get_slice(name)[i - k * s : i - k * s + 1])
+        return out
+
+    def text_embeddings(self, tasks: list[str]) -> torch.Tensor:
+        if self._text is None:
+            with safe_open(str(self.path / "text.safetensors"), "pt") as f:
+                names = json.loads(f.metadata()["tasks"])
+                emb = f.get_tensor("embeddings")
+            self._text = dict(zip(names, emb, strict=True))
+        missing = [t for t in tasks if t not in self._text]
+        if missing:
+            raise KeyError(f"task(s) {missing} are not in feature cache {self.path}")
+        return torch.stack([self._text[t] for t in tasks])
+
+    def lookup(self, index: torch.Tensor, tasks: list[str], deltas: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Backbone tokens and mask for the windows ending at dataset frames `index` (B,)."""
+        from ..model.backbones.torchvision_cnn import TorchvisionBackbone
+
+        index = index.reshape(-1).long().cpu()
+        if self.layout.per_frame:
+            win = _window_indices(index, deltas, _episode_bounds(index, self.layout.episodes))  # (B, T)
+            rows = torch.cat(self._rows(win.reshape(-1), "features"))  # (B*T, V, n, C)
+            feats = rows.reshape(*win.shape, *rows.shape[1:]).float()
+            return TorchvisionBackbone.assemble(feats, self.text_embeddings(tasks).float())
+        feats, masks = self._rows(index, "features"), self._rows(index, "mask")
+        n = max(f.shape[1] for f in feats)
+        tokens = torch.cat([torch.nn.functional.pad(f, (0, 0, 0, n - f.shape[1])) for f in feats]).float()
+        mask = torch.cat([torch.nn.functional.pad(m, (0, n - m.shape[1])) for m in masks])
+        return tokens, mask

@@ -1,0 +1,111 @@
+import hashlib
+import os
+import shutil
+
+import pytest
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from helpers import CAM, run_cli, tiny_config
+from lerobot_policy_neon.data.feature_cache import FeatureCache, StaleCacheError, build_feature_cache
+from lerobot_policy_neon.modeling_neon import NeonPolicy
+from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
+
+REPO = "neon/toy_g1"
+
+
+def digest(path):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(path.glob("*.safetensors"))}
+
+
+def cfg_for(**kw):
+    cfg = tiny_config(**kw)
+    cfg.camera_keys = [CAM]
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def cache(toy_dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cache") / "c"
+    build_feature_cache(cfg_for(), REPO, toy_dataset, out, shard_size=64, progress=False)
+    return out
+
+
+def test_rebuild_is_byte_identical(cache, toy_dataset, tmp_path):
+    again = build_feature_cache(cfg_for(), REPO, toy_dataset, tmp_path / "c2", shard_size=64, progress=False)
+    assert digest(cache) == digest(again) and len(digest(cache)) >= 3
+
+
+def test_interrupted_build_resumes_without_recomputing(cache, toy_dataset, tmp_path):
+    part = tmp_path / "part"
+    shutil.copytree(cache, part)
+    (part / "cache.json").unlink()
+    (part / "shard-00001.safetensors").unlink()
+    (part / ".shard-00001.tmp").write_bytes(b"torn write")  # a crash mid-write leaves only a temp file
+    with pytest.raises(FileNotFoundError, match="resumes"):
+        FeatureCache(part)
+    kept = (part / "shard-00000.safetensors").stat().st_mtime_ns
+    build_feature_cache(cfg_for(), REPO, toy_dataset, part, shard_size=64, progress=False)
+    assert (part / "shard-00000.safetensors").stat().st_mtime_ns == kept  # not computed twice
+    assert digest(part) == digest(cache)
+
+
+def test_mismatched_caches_are_refused(cache, toy_dataset, toy_dataset_test, tmp_path):
+    with pytest.raises(StaleCacheError, match="n_obs_frames"):
+        FeatureCache(cache).check(cfg_for(n_obs_frames=2))
+    with pytest.raises(StaleCacheError, match="image_size"):
+        FeatureCache(cache).check(cfg_for(image_size=32))
+    with pytest.raises(StaleCacheError, match="another version of the dataset"):
+        FeatureCache(cache).check_dataset(toy_dataset_test)
+    with pytest.raises(StaleCacheError, match="fingerprint"):  # building into a cache of another dataset
+        build_feature_cache(cfg_for(), "neon/toy_g1_test", toy_dataset_test, cache, shard_size=64, progress=False)
+
+
+def test_select_layer_change_is_refused(tmp_path, toy_dataset):
+    cfg = cfg_for(backbone="tiny:qwen2_5_vl", select_layer=2, image_size=56)
+    out = build_feature_cache(cfg, REPO, toy_dataset, tmp_path / "q", shard_size=256, progress=False)
+    FeatureCache(out).check(cfg)
+    with pytest.raises(StaleCacheError, match="select_layer"):
+        FeatureCache(out).check(cfg_for(backbone="tiny:qwen2_5_vl", select_layer=3, image_size=56))
+
+
+def _first_batch(root, cfg, n=6):
+    fps = 10
+    delta = {CAM: [i / fps for i in cfg.observation_delta_indices], "action": [i / fps for i in range(16)]}
+    ds = LeRobotDataset(REPO, root=root, delta_timestamps=delta, video_backend="pyav")
+    batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=n, shuffle=False)))
+    return batch, ds.meta.stats
+
+
+def test_cached_and_live_training_give_the_same_loss_and_predictions(cache, toy_dataset):
+    live_cfg = cfg_for()
+    torch.manual_seed(0)
+    live = NeonPolicy(live_cfg)
+    cached_cfg = cfg_for(feature_cache=str(cache))
+    cached = NeonPolicy(cached_cfg)
+    cached.load_state_dict(live.state_dict())
+    batch, stats = _first_batch(toy_dataset, live_cfg)
+    pre, _ = make_neon_pre_post_processors(live_cfg, stats)
+    b = pre(dict(batch))
+    no_video = {k: v for k, v in b.items() if k != CAM}
+    loss_live, _ = live(b)
+    loss_cached, _ = cached(no_video)
+    torch.testing.assert_close(loss_cached, loss_live, rtol=5e-3, atol=1e-4)
+    # the same checkpoint on live frames (its backbone built) predicts what the cache predicts
+    tok_live, _ = live.backbone(live._inputs(b, live=False)[0], b["task"])
+    tok_cache, _ = cached.cache.lookup(b["index"], b["task"], live_cfg.observation_delta_indices)
+    torch.testing.assert_close(tok_cache, tok_live, rtol=2e-3, atol=2e-3)
+
+
+@pytest.mark.slow
+def test_two_process_build_equals_one_process(cache, toy_dataset, tmp_path):
+    out = tmp_path / "ddp"
+    env = {**os.environ, "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": "29517"}
+    os.environ.update(env)
+    run_cli("accelerate", ["launch", "--cpu", "--num_processes", "2", "--num_machines", "1", "--mixed_precision",
+                           "no", "--dynamo_backend", "no", "--main_process_port", "29517", "-m",
+                           "lerobot_policy_neon.cli", "cache-features", "--policy.type=neon",
+                           "--policy.backbone=tiny:torchvision", "--policy.image_size=64", "--policy.hidden_dim=64",
+                           "--policy.n_heads=4", "--policy.device=cpu", f"--dataset.repo_id={REPO}",
+                           f"--dataset.root={toy_dataset}", f"--output={out}", "--shard_size=64"])
+    assert digest(out) == digest(cache)
