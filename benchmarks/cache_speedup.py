@@ -29,7 +29,9 @@ REPO = "neon/sim_reach"
 
 
 def policy_config(image_size: int, cache: str | None = None) -> NeonConfig:
-    return NeonConfig(backbone="torchvision:mobilenet_v2", image_size=image_size, device="cpu", feature_cache=cache)
+    return NeonConfig(
+        backbone="torchvision:mobilenet_v2", image_size=image_size, device="cpu", feature_cache=cache
+    )
 
 
 def time_training(root: Path, cfg: NeonConfig, steps: int, batch_size: int, workers: int) -> dict:
@@ -42,8 +44,14 @@ def time_training(root: Path, cfg: NeonConfig, steps: int, batch_size: int, work
     ds = LeRobotDataset(REPO, root=root, delta_timestamps=delta, video_backend="pyav")
     pre, _ = make_neon_pre_post_processors(cfg, meta.stats)
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-4)
-    loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, num_workers=workers,
-                                         drop_last=True, persistent_workers=workers > 0)
+    loader = torch.utils.data.DataLoader(
+        ds,
+        batch_size=batch_size,
+        shuffle=True,
+        num_workers=workers,
+        drop_last=True,
+        persistent_workers=workers > 0,
+    )
     policy.train()
     times, it = [], iter(loader)
     for step in range(steps + 2):  # 2 warm-up steps
@@ -77,26 +85,44 @@ def main() -> None:
         record_expert(root, "reach", args.episodes, image_size=args.image_size, seed=0, progress=False)
         frames = LeRobotDataset(REPO, root=root, video_backend="pyav").num_frames
         t0 = time.perf_counter()
-        cache = build_feature_cache(policy_config(args.image_size), REPO, root, Path(tmp) / "cache",
-                                    progress=False)
+        cache = build_feature_cache(
+            policy_config(args.image_size), REPO, root, Path(tmp) / "cache", progress=False
+        )
         build_s = time.perf_counter() - t0
         size = sum(p.stat().st_size for p in cache.glob("*.safetensors"))
         live = time_training(root, policy_config(args.image_size), args.steps, args.batch_size, args.workers)
-        cached = time_training(cache / "dataset", policy_config(args.image_size, str(cache)), args.steps,
-                               args.batch_size, args.workers)
+        cached = time_training(
+            cache / "dataset",
+            policy_config(args.image_size, str(cache)),
+            args.steps,
+            args.batch_size,
+            args.workers,
+        )
     ratio = cached["steps_per_s"] / live["steps_per_s"]
     print(f"dataset: {frames} frames, {args.image_size}px, batch {args.batch_size}, window 4 frames")
     print(f"{'mode':8} {'steps/s':>8} {'samples/s':>10}")
     for name, r in (("live", live), ("cached", cached)):
         print(f"{name:8} {r['steps_per_s']:8.2f} {r['samples_per_s']:10.1f}")
-    print(f"speed-up {ratio:.1f}x; cache build {build_s:.1f} s, {size / 1e6:.1f} MB ({size / frames / 1e3:.1f} kB/frame)")
-    print(json.dumps({"live_steps_per_s": round(live["steps_per_s"], 3),
-                      "cached_steps_per_s": round(cached["steps_per_s"], 3),
-                      "live_samples_per_s": round(live["samples_per_s"], 1),
-                      "cached_samples_per_s": round(cached["samples_per_s"], 1), "speedup_x": round(ratio, 1),
-                      "cache_build_s": round(build_s, 1), "cache_MB": round(size / 1e6, 2),
-                      "cache_bytes_per_frame": round(size / frames), "frames": frames,
-                      "image_size": args.image_size, "batch_size": args.batch_size}))
+    print(
+        f"speed-up {ratio:.1f}x; cache build {build_s:.1f} s, {size / 1e6:.1f} MB ({size / frames / 1e3:.1f} kB/frame)"
+    )
+    print(
+        json.dumps(
+            {
+                "live_steps_per_s": round(live["steps_per_s"], 3),
+                "cached_steps_per_s": round(cached["steps_per_s"], 3),
+                "live_samples_per_s": round(live["samples_per_s"], 1),
+                "cached_samples_per_s": round(cached["samples_per_s"], 1),
+                "speedup_x": round(ratio, 1),
+                "cache_build_s": round(build_s, 1),
+                "cache_MB": round(size / 1e6, 2),
+                "cache_bytes_per_frame": round(size / frames),
+                "frames": frames,
+                "image_size": args.image_size,
+                "batch_size": args.batch_size,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -12,8 +12,9 @@ def main(argv: list[str] | None = None) -> int:
     demo = sub.add_parser("demo", help="record, train and evaluate the CPU preset end to end")
     demo.add_argument("--out", default="outputs/demo", help="working folder (datasets, checkpoints, eval)")
     demo.add_argument("--steps", type=int, default=None, help="training steps (default: the demo's budget)")
-    sub.add_parser("cache-features", help="run the frozen backbone over a dataset once (see --help)",
-                   add_help=False)
+    sub.add_parser(
+        "cache-features", help="run the frozen backbone over a dataset once (see --help)", add_help=False
+    )
     args, rest = parser.parse_known_args(argv)
     if args.command == "cache-features":
         from .data.cache_cli import cache_features

@@ -210,8 +210,10 @@ def _open_cache(config: NeonConfig):
 
     from .data.feature_cache import FeatureCache
 
-    if not (Path(config.feature_cache) / "cache.json").is_file() and config.camera_keys and all(
-        k in config.input_features for k in config.camera_keys
+    if (
+        not (Path(config.feature_cache) / "cache.json").is_file()
+        and config.camera_keys
+        and all(k in config.input_features for k in config.camera_keys)
     ):
         return None  # a checkpoint trained from a cache, now used on live frames (eval, serving)
     cache = FeatureCache(config.feature_cache)

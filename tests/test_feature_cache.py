@@ -4,9 +4,9 @@ import shutil
 
 import pytest
 import torch
+from helpers import CAM, run_cli, tiny_config
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from helpers import CAM, run_cli, tiny_config
 from lerobot_policy_neon.data.feature_cache import FeatureCache, StaleCacheError, build_feature_cache
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
@@ -58,7 +58,9 @@ def test_mismatched_caches_are_refused(cache, toy_dataset, toy_dataset_test, tmp
     with pytest.raises(StaleCacheError, match="another version of the dataset"):
         FeatureCache(cache).check_dataset(toy_dataset_test)
     with pytest.raises(StaleCacheError, match="fingerprint"):  # building into a cache of another dataset
-        build_feature_cache(cfg_for(), "neon/toy_g1_test", toy_dataset_test, cache, shard_size=64, progress=False)
+        build_feature_cache(
+            cfg_for(), "neon/toy_g1_test", toy_dataset_test, cache, shard_size=64, progress=False
+        )
 
 
 def test_select_layer_change_is_refused(tmp_path, toy_dataset):
@@ -102,10 +104,34 @@ def test_two_process_build_equals_one_process(cache, toy_dataset, tmp_path):
     out = tmp_path / "ddp"
     env = {**os.environ, "MASTER_ADDR": "127.0.0.1", "MASTER_PORT": "29517"}
     os.environ.update(env)
-    run_cli("accelerate", ["launch", "--cpu", "--num_processes", "2", "--num_machines", "1", "--mixed_precision",
-                           "no", "--dynamo_backend", "no", "--main_process_port", "29517", "-m",
-                           "lerobot_policy_neon.cli", "cache-features", "--policy.type=neon",
-                           "--policy.backbone=tiny:torchvision", "--policy.image_size=64", "--policy.hidden_dim=64",
-                           "--policy.n_heads=4", "--policy.device=cpu", f"--dataset.repo_id={REPO}",
-                           f"--dataset.root={toy_dataset}", f"--output={out}", "--shard_size=64"])
+    run_cli(
+        "accelerate",
+        [
+            "launch",
+            "--cpu",
+            "--num_processes",
+            "2",
+            "--num_machines",
+            "1",
+            "--mixed_precision",
+            "no",
+            "--dynamo_backend",
+            "no",
+            "--main_process_port",
+            "29517",
+            "-m",
+            "lerobot_policy_neon.cli",
+            "cache-features",
+            "--policy.type=neon",
+            "--policy.backbone=tiny:torchvision",
+            "--policy.image_size=64",
+            "--policy.hidden_dim=64",
+            "--policy.n_heads=4",
+            "--policy.device=cpu",
+            f"--dataset.repo_id={REPO}",
+            f"--dataset.root={toy_dataset}",
+            f"--output={out}",
+            "--shard_size=64",
+        ],
+    )
     assert digest(out) == digest(cache)

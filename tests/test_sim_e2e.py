@@ -3,6 +3,7 @@
 import json
 
 import pytest
+import torch
 from helpers import run_cli
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -69,3 +70,54 @@ def test_lerobot_eval_runs_a_neon_checkpoint_in_the_sim(reach_dataset, tmp_path)
     assert info["overall"]["n_episodes"] == 2 and 0.0 <= info["overall"]["pc_success"] <= 100.0
     videos = list((out / "videos").rglob("*.mp4"))
     assert videos and videos[0].stat().st_size > 1000
+
+
+def test_lerobot_record_with_sim_robot_and_expert_teleop_trains(tmp_path):
+    root = tmp_path / "rec"
+    run_cli(
+        "lerobot-record",
+        [
+            "--robot.type=neon_g1_sim",
+            "--robot.task=push",
+            "--robot.image_size=64",
+            "--teleop.type=neon_g1_expert",
+            "--dataset.repo_id=neon/rec_push",
+            f"--dataset.root={root}",
+            "--dataset.num_episodes=2",
+            "--dataset.single_task=push the block into the white circle",
+            "--dataset.episode_time_s=3",
+            "--dataset.reset_time_s=0",
+            "--dataset.fps=10",
+            "--dataset.push_to_hub=false",
+            "--display_data=false",
+        ],
+    )
+    ds = LeRobotDataset("neon/rec_push", root=root, video_backend="pyav")
+    assert ds.num_episodes == 2 and ds.num_frames >= 40
+    assert ds.meta.features["action"]["names"][3] == "kLeftElbow.q"
+    actions = torch.stack([ds[i]["action"] for i in range(0, ds.num_frames, 5)])
+    assert actions[:, :14].std(0).max() > 0.01  # the expert moved the arms
+    run_cli(
+        "lerobot-train",
+        [
+            "--policy.type=neon",
+            "--policy.backbone=tiny:torchvision",
+            "--policy.image_size=64",
+            "--policy.hidden_dim=64",
+            "--policy.n_heads=4",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--dataset.repo_id=neon/rec_push",
+            f"--dataset.root={root}",
+            "--dataset.video_backend=pyav",
+            "--steps=2",
+            "--batch_size=4",
+            "--save_freq=2",
+            f"--output_dir={tmp_path / 'train'}",
+            "--num_workers=0",
+            "--wandb.enable=false",
+        ],
+    )
+    assert (
+        tmp_path / "train" / "checkpoints" / "000002" / "pretrained_model" / "model.safetensors"
+    ).is_file()

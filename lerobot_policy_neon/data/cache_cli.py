@@ -10,7 +10,6 @@ Then train the decoder from it with the unchanged trainer:
         --dataset.repo_id=neon/sim_reach --dataset.root=cache/reach/dataset ...
 """
 
-
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,11 +31,14 @@ class CacheFeaturesConfig:
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
         if policy_path:
-            self.policy = PreTrainedConfig.from_pretrained(policy_path,
-                                                           cli_overrides=parser.get_cli_overrides("policy"))
+            self.policy = PreTrainedConfig.from_pretrained(
+                policy_path, cli_overrides=parser.get_cli_overrides("policy")
+            )
             self.policy.pretrained_path = Path(policy_path)
         if self.policy is None or self.policy.type != "neon":
-            raise ValueError("neon cache-features needs a Neon policy: --policy.type=neon ... or --policy.path=...")
+            raise ValueError(
+                "neon cache-features needs a Neon policy: --policy.type=neon ... or --policy.path=..."
+            )
 
     @classmethod
     def __get_path_fields__(cls) -> list[str]:
@@ -59,10 +61,21 @@ def cache_features(cfg: CacheFeaturesConfig) -> Path:
         torch.distributed.init_process_group(backend)
     device = f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}" if torch.cuda.is_available() else "cpu"
     out = Path(cfg.output or f"{str(root).rstrip('/')}_neon_cache")
-    path = build_feature_cache(cfg.policy, cfg.dataset.repo_id, root, out, batch_size=cfg.batch_size,
-                               shard_size=cfg.shard_size, store_dtype=cfg.store_dtype, rank=rank,
-                               world_size=world, device=device)
+    path = build_feature_cache(
+        cfg.policy,
+        cfg.dataset.repo_id,
+        root,
+        out,
+        batch_size=cfg.batch_size,
+        shard_size=cfg.shard_size,
+        store_dtype=cfg.store_dtype,
+        rank=rank,
+        world_size=world,
+        device=device,
+    )
     if rank == 0:
-        print(f"feature cache: {path}\ntrain with: lerobot-train --policy.feature_cache={path} "
-              f"--dataset.repo_id={cfg.dataset.repo_id} --dataset.root={path / 'dataset'} ...")
+        print(
+            f"feature cache: {path}\ntrain with: lerobot-train --policy.feature_cache={path} "
+            f"--dataset.repo_id={cfg.dataset.repo_id} --dataset.root={path / 'dataset'} ..."
+        )
     return path

@@ -123,9 +123,20 @@ def fill_features(policy_cfg, meta) -> None:
         policy_cfg.input_features = {k: f for k, f in feats.items() if k not in policy_cfg.output_features}
 
 
-def build_feature_cache(policy_cfg, repo_id: str, root: str | Path, out: str | Path, *, batch_size: int = 16,
-                        shard_size: int = 256, store_dtype: str = "float16", rank: int = 0, world_size: int = 1,
-                        device: str = "cpu", progress: bool = True) -> Path:
+def build_feature_cache(
+    policy_cfg,
+    repo_id: str,
+    root: str | Path,
+    out: str | Path,
+    *,
+    batch_size: int = 16,
+    shard_size: int = 256,
+    store_dtype: str = "float16",
+    rank: int = 0,
+    world_size: int = 1,
+    device: str = "cpu",
+    progress: bool = True,
+) -> Path:
     """Compute (or finish computing) the cache; returns its directory. Refuses a stale cache."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -141,15 +152,22 @@ def build_feature_cache(policy_cfg, repo_id: str, root: str | Path, out: str | P
     if existing.is_file():
         old = json.loads(existing.read_text())["identity"]
         if old != ident:
-            raise StaleCacheError(f"{out} holds a cache for another set-up; delete it or choose another "
-                                  f"--output: " + "; ".join(_diff(old, ident)))
+            raise StaleCacheError(
+                f"{out} holds a cache for another set-up; delete it or choose another "
+                f"--output: " + "; ".join(_diff(old, ident))
+            )
     missing = [c for c in policy_cfg.cameras if c not in meta_ds.meta.video_keys + meta_ds.meta.image_keys]
     if missing:
         raise KeyError(f"dataset {repo_id} has no camera {missing}; it has {meta_ds.meta.camera_keys}")
     eps = meta_ds.meta.episodes
-    layout = CacheLayout(per_frame=backbone.per_frame, num_frames=meta_ds.num_frames, shard_size=shard_size,
-                         episodes=[(int(a), int(b)) for a, b in zip(eps["dataset_from_index"],
-                                                                     eps["dataset_to_index"], strict=True)])
+    layout = CacheLayout(
+        per_frame=backbone.per_frame,
+        num_frames=meta_ds.num_frames,
+        shard_size=shard_size,
+        episodes=[
+            (int(a), int(b)) for a, b in zip(eps["dataset_from_index"], eps["dataset_to_index"], strict=True)
+        ],
+    )
     if backbone.per_frame:
         ds = meta_ds
     else:
@@ -157,16 +175,26 @@ def build_feature_cache(policy_cfg, repo_id: str, root: str | Path, out: str | P
         delta = {c: [i / fps for i in policy_cfg.observation_delta_indices] for c in policy_cfg.cameras}
         ds = LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
     dtype = STORE_DTYPES[store_dtype]
-    mine = [k for k in range(layout.num_shards) if k % world_size == rank and not _shard_path(out, k).is_file()]
-    bar = tqdm(total=sum(min(shard_size, layout.num_frames - k * shard_size) for k in mine),
-               desc=f"caching features (rank {rank})", disable=not progress, unit="frame")
+    mine = [
+        k for k in range(layout.num_shards) if k % world_size == rank and not _shard_path(out, k).is_file()
+    ]
+    bar = tqdm(
+        total=sum(min(shard_size, layout.num_frames - k * shard_size) for k in mine),
+        desc=f"caching features (rank {rank})",
+        disable=not progress,
+        unit="frame",
+    )
     for k in mine:
         lo, hi = k * shard_size, min((k + 1) * shard_size, layout.num_frames)
         feats, masks = [], []
         for start in range(lo, hi, batch_size):
             items = [ds[i] for i in range(start, min(start + batch_size, hi))]
-            frames = torch.stack([torch.stack([_resize(it[c], policy_cfg.image_size) for c in policy_cfg.cameras],
-                                              dim=-4) for it in items]).to(device)
+            frames = torch.stack(
+                [
+                    torch.stack([_resize(it[c], policy_cfg.image_size) for c in policy_cfg.cameras], dim=-4)
+                    for it in items
+                ]
+            ).to(device)
             with torch.no_grad():
                 if backbone.per_frame:  # (B, V, C, H, W) -> (B, V, n, C)
                     feats.append(backbone.encode_frames(frames).to(dtype).cpu())
@@ -180,7 +208,9 @@ def build_feature_cache(policy_cfg, repo_id: str, root: str | Path, out: str | P
             tensors["features"] = torch.cat(feats)
         else:
             n = max(f.shape[1] for f in feats)
-            tensors["features"] = torch.cat([torch.nn.functional.pad(f, (0, 0, 0, n - f.shape[1])) for f in feats])
+            tensors["features"] = torch.cat(
+                [torch.nn.functional.pad(f, (0, 0, 0, n - f.shape[1])) for f in feats]
+            )
             tensors["mask"] = torch.cat([torch.nn.functional.pad(m, (0, n - m.shape[1])) for m in masks])
         tmp = out / f".shard-{k:05d}.tmp"
         save_file(tensors, str(tmp))
@@ -197,9 +227,19 @@ def build_feature_cache(policy_cfg, repo_id: str, root: str | Path, out: str | P
         _write_videoless_dataset(Path(root), out / "dataset", policy_cfg.cameras)
     if rank == 0 and all(_shard_path(out, k).is_file() for k in range(layout.num_shards)):
         cams = {c: list(meta_ds.meta.features[c]["shape"]) for c in policy_cfg.cameras}
-        _atomic_write(out / CACHE_FILE, json.dumps({"identity": ident, "layout": layout.__dict__,
-                                                     "camera_shapes": cams, "hidden_size": backbone.hidden_size},
-                                                    indent=2, sort_keys=True))
+        _atomic_write(
+            out / CACHE_FILE,
+            json.dumps(
+                {
+                    "identity": ident,
+                    "layout": layout.__dict__,
+                    "camera_shapes": cams,
+                    "hidden_size": backbone.hidden_size,
+                },
+                indent=2,
+                sort_keys=True,
+            ),
+        )
     return out
 
 
@@ -207,8 +247,13 @@ def _resize(img: torch.Tensor, size: int) -> torch.Tensor:
     if img.shape[-2:] == (size, size):
         return img
     lead = img.shape[:-3]
-    out = torch.nn.functional.interpolate(img.reshape(-1, *img.shape[-3:]).float(), size=(size, size),
-                                          mode="bilinear", antialias=True, align_corners=False)
+    out = torch.nn.functional.interpolate(
+        img.reshape(-1, *img.shape[-3:]).float(),
+        size=(size, size),
+        mode="bilinear",
+        antialias=True,
+        align_corners=False,
+    )
     return out.reshape(*lead, *out.shape[-3:])
 
 
@@ -247,37 +292,56 @@ class FeatureCache:
         self.path = Path(path)
         meta_file = self.path / CACHE_FILE
         if not meta_file.is_file():
-            raise FileNotFoundError(f"{self.path} is not a complete Neon feature cache (no {CACHE_FILE}); "
-                                    f"build it with `neon cache-features` (it resumes where it stopped)")
+            raise FileNotFoundError(
+                f"{self.path} is not a complete Neon feature cache (no {CACHE_FILE}); "
+                f"build it with `neon cache-features` (it resumes where it stopped)"
+            )
         meta = json.loads(meta_file.read_text())
         self.identity, self.camera_shapes = meta["identity"], meta["camera_shapes"]
         self.hidden_size = int(meta["hidden_size"])
-        self.layout = CacheLayout(**{**meta["layout"], "episodes": [tuple(e) for e in meta["layout"]["episodes"]]})
+        self.layout = CacheLayout(
+            **{**meta["layout"], "episodes": [tuple(e) for e in meta["layout"]["episodes"]]}
+        )
         self._shards: dict[int, object] = {}
         self._text: dict[str, torch.Tensor] | None = None
 
     def check(self, cfg) -> None:
         """Refuse a cache built for another backbone, layer, image size, window or camera set."""
-        want = {"backbone_id": cfg.backbone, "select_layer": cfg.select_layer, "image_size": cfg.image_size,
-                "text_encoder": cfg.text_encoder if cfg.backbone.startswith("torchvision:") else None,
-                "cameras": list(cfg.cameras), "n_obs_frames": cfg.n_obs_frames, "frame_stride": cfg.frame_stride}
+        want = {
+            "backbone_id": cfg.backbone,
+            "select_layer": cfg.select_layer,
+            "image_size": cfg.image_size,
+            "text_encoder": cfg.text_encoder if cfg.backbone.startswith("torchvision:") else None,
+            "cameras": list(cfg.cameras),
+            "n_obs_frames": cfg.n_obs_frames,
+            "frame_stride": cfg.frame_stride,
+        }
         bb = self.identity["backbone"]
-        have = {"backbone_id": bb["id"], "select_layer": bb.get("select_layer", cfg.select_layer),
-                "text_encoder": bb.get("text_encoder") if cfg.backbone.startswith("torchvision:") else None,
-                "image_size": self.identity["image_size"], "cameras": self.identity["cameras"],
-                "n_obs_frames": self.identity["n_obs_frames"], "frame_stride": self.identity["frame_stride"]}
+        have = {
+            "backbone_id": bb["id"],
+            "select_layer": bb.get("select_layer", cfg.select_layer),
+            "text_encoder": bb.get("text_encoder") if cfg.backbone.startswith("torchvision:") else None,
+            "image_size": self.identity["image_size"],
+            "cameras": self.identity["cameras"],
+            "n_obs_frames": self.identity["n_obs_frames"],
+            "frame_stride": self.identity["frame_stride"],
+        }
         if cfg.select_layer is None:
             have.pop("select_layer")
             want.pop("select_layer")
         problems = _diff(have, want)
         if problems:
-            raise StaleCacheError(f"feature cache {self.path} does not match this policy: " + "; ".join(problems))
+            raise StaleCacheError(
+                f"feature cache {self.path} does not match this policy: " + "; ".join(problems)
+            )
 
     def check_dataset(self, root: str | Path) -> None:
         fp = dataset_fingerprint(root)
         if fp != self.identity["dataset"]["fingerprint"]:
-            raise StaleCacheError(f"feature cache {self.path} was built from another version of the dataset "
-                                  f"(fingerprint {self.identity['dataset']['fingerprint']}, now {fp}); rebuild it")
+            raise StaleCacheError(
+                f"feature cache {self.path} was built from another version of the dataset "
+                f"(fingerprint {self.identity['dataset']['fingerprint']}, now {fp}); rebuild it"
+            )
 
     def _shard(self, k: int):
         if k not in self._shards:
@@ -303,7 +367,9 @@ class FeatureCache:
             raise KeyError(f"task(s) {missing} are not in feature cache {self.path}")
         return torch.stack([self._text[t] for t in tasks])
 
-    def lookup(self, index: torch.Tensor, tasks: list[str], deltas: list[int]) -> tuple[torch.Tensor, torch.Tensor]:
+    def lookup(
+        self, index: torch.Tensor, tasks: list[str], deltas: list[int]
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Backbone tokens and mask for the windows ending at dataset frames `index` (B,)."""
         from ..model.backbones.torchvision_cnn import TorchvisionBackbone
 

@@ -50,7 +50,9 @@ def _build(cfg) -> Backbone:
             # A random ResNet18 keeps signal through depth (random MobileNetV2 features vanish).
             return TorchvisionBackbone("resnet18", "tiny:bert", pretrained=False, name=cfg.backbone)
         arch = cfg.backbone.removeprefix("torchvision:")
-        return TorchvisionBackbone(arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights, name=cfg.backbone)
+        return TorchvisionBackbone(
+            arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights, name=cfg.backbone
+        )
     if family == "qwen2_5_vl":
         from .qwen2_5_vl import QwenVideoBackbone
 

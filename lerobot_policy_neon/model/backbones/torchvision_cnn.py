@@ -37,8 +37,14 @@ class TorchvisionBackbone(Backbone):
     family = "torchvision"
     per_frame = True  # features of a frame do not depend on its window: the cache stores frames
 
-    def __init__(self, arch: str, text_encoder: str, pretrained: bool = True, text_revision: str | None = None,
-                 name: str | None = None):
+    def __init__(
+        self,
+        arch: str,
+        text_encoder: str,
+        pretrained: bool = True,
+        text_revision: str | None = None,
+        name: str | None = None,
+    ):
         super().__init__()
         if arch not in ARCHS:
             raise ValueError(
@@ -98,6 +104,8 @@ class TorchvisionBackbone(Backbone):
 
 def position_code(t: int, v: int, h: int, w: int, device) -> Tensor:
     """Fixed sinusoidal code of (frame, camera, row, column) per image token: (t*v*h*w, POS_DIM)."""
-    grid = torch.stack(torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w),
-                                      indexing="ij"), dim=-1).reshape(-1, 4)
+    grid = torch.stack(
+        torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w), indexing="ij"),
+        dim=-1,
+    ).reshape(-1, 4)
     return torch.cat([_sinusoid(grid[:, i], POS_DIM // 4) for i in range(4)], dim=-1).to(device)

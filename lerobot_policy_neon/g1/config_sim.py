@@ -1,0 +1,30 @@
+"""LeRobot configs for the simulated G1 (`--robot.type=neon_g1_sim`) and its scripted-expert
+teleoperator (`--teleop.type=neon_g1_expert`). Light: no MuJoCo import until a device is built."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from lerobot.robots.config import RobotConfig
+from lerobot.teleoperators.config import TeleoperatorConfig
+
+
+@RobotConfig.register_subclass("neon_g1_sim")
+@dataclass
+class NeonG1SimConfig(RobotConfig):
+    """The G1 in Neon's MuJoCo sim, with LeRobot unitree_g1 feature names (`<joint>.q`)."""
+
+    id: str | None = "neon_g1_sim"
+    task: str = "push"
+    control_mode: str = "arms_only"
+    fps: int = 10
+    image_size: int = 128
+    seed: int = 0
+
+
+@TeleoperatorConfig.register_subclass("neon_g1_expert")
+@dataclass
+class NeonG1ExpertConfig(TeleoperatorConfig):
+    """Plays the scripted expert on the sim robot with the same id in this process."""
+
+    id: str | None = "neon_g1_sim"

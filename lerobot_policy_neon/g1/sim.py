@@ -1,0 +1,170 @@
+"""The simulated G1 as a LeRobot Robot, and the scripted expert as a LeRobot Teleoperator.
+
+`lerobot-record --robot.type=neon_g1_sim --teleop.type=neon_g1_expert ...` records a LeRobot v3
+dataset with the same keys as LeRobot's real `unitree_g1` robot (`kLeftElbow.q`, ...; cameras by
+name). The sim episode restarts with a new random scene after success or its step limit, so one
+recorded episode of `--dataset.episode_time_s` covers about one task episode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from lerobot.robots.robot import Robot
+from lerobot.teleoperators.teleoperator import Teleoperator
+
+from .config_sim import NeonG1ExpertConfig, NeonG1SimConfig
+from .embodiment import action_names
+
+# Sim robots alive in this process, by id: the expert teleoperator drives the one with its id.
+_SIMS: dict[str, NeonG1Sim] = {}
+
+
+class NeonG1Sim(Robot):
+    config_class = NeonG1SimConfig
+    name = "neon_g1_sim"
+
+    def __init__(self, config: NeonG1SimConfig):
+        super().__init__(config)
+        self.config = config
+        self.names = action_names(config.control_mode)
+        self.env = None
+        self._episode = 0
+
+    @property
+    def cameras(self) -> dict:
+        """Rendered cameras (lerobot-record sizes its image writers from this)."""
+        return {"ego_view": self.config.image_size}
+
+    @property
+    def observation_features(self) -> dict:
+        feats = {n: float for n in self.names}
+        feats["ego_view"] = (self.config.image_size, self.config.image_size, 3)
+        return feats
+
+    @property
+    def action_features(self) -> dict:
+        return {n: float for n in self.names}
+
+    @property
+    def is_connected(self) -> bool:
+        return self.env is not None
+
+    @property
+    def is_calibrated(self) -> bool:
+        return True
+
+    def connect(self, calibrate: bool = True) -> None:
+        from ..sim.env import NeonG1Env
+
+        self.env = NeonG1Env(
+            task=self.config.task,
+            control_mode=self.config.control_mode,
+            fps=self.config.fps,
+            image_size=self.config.image_size,
+        )
+        _SIMS[self.id] = self
+        self.new_episode()
+
+    def new_episode(self) -> None:
+        self._obs, _ = self.env.reset(seed=self.config.seed + self._episode)
+        self._episode += 1
+        self._steps, self._done = 0, False
+        for listener in getattr(self, "listeners", []):
+            listener()
+
+    def calibrate(self) -> None:
+        pass
+
+    def configure(self) -> None:
+        pass
+
+    def get_observation(self) -> dict:
+        if self._done:
+            self.new_episode()
+        obs = {n: float(v) for n, v in zip(self.names, self._obs["agent_pos"], strict=True)}
+        obs["ego_view"] = self._obs["pixels"]["ego_view"]
+        return obs
+
+    def send_action(self, action: dict) -> dict:
+        missing = [n for n in self.names if n not in action]
+        if missing:
+            raise KeyError(f"action is missing {missing} (control_mode {self.config.control_mode!r})")
+        vec = np.array([float(action[n]) for n in self.names])
+        self._obs, _, terminated, _, _ = self.env.step(vec)
+        self._steps += 1
+        self._done = terminated or self._steps >= self.env.task_obj.max_steps
+        return {n: float(v) for n, v in zip(self.names, vec, strict=True)}
+
+    def disconnect(self) -> None:
+        if self.env is not None:
+            self.env.close()
+        self.env = None
+        _SIMS.pop(self.id, None)
+
+
+class NeonG1Expert(Teleoperator):
+    config_class = NeonG1ExpertConfig
+    name = "neon_g1_expert"
+
+    def __init__(self, config: NeonG1ExpertConfig):
+        super().__init__(config)
+        self.config = config
+        self.expert = None
+        self._connected = False
+
+    @property
+    def action_features(self) -> dict:
+        sim = _SIMS.get(self.id)
+        return {n: float for n in sim.names} if sim else {}
+
+    @property
+    def feedback_features(self) -> dict:
+        return {}
+
+    @property
+    def is_connected(self) -> bool:
+        return self._connected
+
+    @property
+    def is_calibrated(self) -> bool:
+        return True
+
+    def _sim(self) -> NeonG1Sim:
+        sim = _SIMS.get(self.id)
+        if sim is None:
+            raise RuntimeError(
+                f"no connected neon_g1_sim robot with id {self.id!r} in this process; the expert "
+                f"teleoperator plays the simulated robot (--robot.type=neon_g1_sim)"
+            )
+        return sim
+
+    def connect(self, calibrate: bool = True) -> None:
+        self._connected = True  # lerobot-record connects the teleoperator before the robot
+
+    def _attach(self, sim: NeonG1Sim) -> None:
+        from ..sim.expert import ScriptedExpert
+
+        self.expert = ScriptedExpert(sim.env.model, sim.config.control_mode, 1.0 / sim.config.fps)
+        sim.listeners = [*getattr(sim, "listeners", []), lambda: self.expert.reset(sim.env.data)]
+        self.expert.reset(sim.env.data)
+
+    def calibrate(self) -> None:
+        pass
+
+    def configure(self) -> None:
+        pass
+
+    def get_action(self) -> dict:
+        sim = self._sim()
+        if self.expert is None:
+            self._attach(sim)
+        if sim._done:
+            sim.new_episode()
+        vec = self.expert.act(sim.env.data, sim.env.task_obj)
+        return {n: float(v) for n, v in zip(sim.names, vec, strict=True)}
+
+    def send_feedback(self, feedback: dict) -> None:
+        pass
+
+    def disconnect(self) -> None:
+        self.expert, self._connected = None, False
