@@ -1,8 +1,10 @@
-"""`make demo`: the main job on its embedded default.
+"""`make demo`: the main job on its embedded default, end to end on a CPU.
 
-Until the G1 simulation lands, the demo trains the CPU preset (frozen pretrained MobileNetV2 +
-MiniLM) with `lerobot-train` on a small generated dataset and reports its held-out action error
-against the constant-mean predictor.
+1. record scripted-expert episodes of the G1 `reach` task in the MuJoCo sim (LeRobot v3 dataset),
+2. cache the frozen CPU backbone's features (MobileNetV2 + MiniLM) with `neon cache-features`,
+3. train Neon's decoder from the cache with the unchanged `lerobot-train`,
+4. evaluate the trained checkpoint and an untrained one (same config, random decoder) with
+   `lerobot-eval --env.type=neon_g1` on the same held-out seeds, and print both success rates.
 """
 
 from __future__ import annotations
@@ -11,52 +13,130 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+REPO = "neon/sim_reach"
+TASK = "reach"
+IMAGE = 128
+BACKBONE = "torchvision:mobilenet_v2"
 
-def _lerobot_train(args: list[str]) -> None:
-    exe = Path(sys.executable).with_name("lerobot-train")
-    cmd = [str(exe), *args]
+
+def _cli(name: str, args: list[str]) -> None:
+    cmd = [str(Path(sys.executable).with_name(name)), *args]
     print("$", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True)
 
 
-def run_demo(out: str, steps: int | None = None, extra: list[str] | None = None) -> int:
-    from .data.toy import make_toy_dataset
-    from .evaluation.toy_eval import heldout_error
+def _untrained_checkpoint(cache: Path, dataset_root: Path, out: Path) -> Path:
+    """The same policy config with a freshly initialised decoder: the baseline the demo must beat."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
-    out_dir = Path(out)
-    train_root, test_root, run_dir = out_dir / "toy_train", out_dir / "toy_test", out_dir / "train"
-    for p in (train_root, test_root, run_dir):
+    from .configuration_neon import NeonConfig
+    from .data.feature_cache import fill_features
+    from .modeling_neon import NeonPolicy
+    from .processor_neon import make_neon_pre_post_processors
+
+    meta = LeRobotDatasetMetadata(REPO, root=dataset_root)
+    cfg = NeonConfig(
+        backbone=BACKBONE, image_size=IMAGE, device="cpu", feature_cache=str(cache), push_to_hub=False
+    )
+    fill_features(cfg, meta)
+    policy = NeonPolicy(cfg, dataset_meta=meta)
+    pre, post = make_neon_pre_post_processors(cfg, meta.stats)
+    for obj in (policy, pre, post):
+        obj.save_pretrained(out)
+    return out
+
+
+def _eval(ckpt: Path, out: Path, n_episodes: int, seed: int) -> dict:
+    _cli(
+        "lerobot-eval",
+        [
+            f"--policy.path={ckpt}",
+            "--env.type=neon_g1",
+            f"--env.task={TASK}",
+            f"--env.image_size={IMAGE}",
+            f"--eval.n_episodes={n_episodes}",
+            "--eval.batch_size=10",
+            f"--output_dir={out}",
+            "--policy.device=cpu",
+            f"--seed={seed}",
+        ],
+    )
+    return json.loads((out / "eval_info.json").read_text())["overall"]
+
+
+def run_demo(
+    out: str,
+    steps: int | None = None,
+    extra: list[str] | None = None,
+    episodes: int = 150,
+    eval_episodes: int = 50,
+) -> int:
+    from .configuration_neon import NeonConfig
+    from .data.feature_cache import build_feature_cache
+    from .sim.record import record_expert
+
+    t_start = time.perf_counter()
+    steps = steps or 2000
+    work = Path(out)
+    data, cache, train, evals = work / "sim_reach", work / "cache", work / "train", work / "eval"
+    for p in (data, cache, train, evals):
         shutil.rmtree(p, ignore_errors=True)
-    print("[1/3] generating a small G1-shaped dataset", flush=True)
-    make_toy_dataset(train_root, n_episodes=12, image_size=96, seed=0)
-    make_toy_dataset(test_root, n_episodes=4, image_size=96, seed=1, repo_id="neon/toy_g1_test")
-    print("[2/3] training the CPU preset with lerobot-train", flush=True)
-    _lerobot_train(
+
+    print(f"[1/4] recording {episodes} expert episodes of '{TASK}' in the G1 sim", flush=True)
+    counts = record_expert(data, TASK, episodes, image_size=IMAGE, seed=1000, repo_id=REPO)
+    print(counts, flush=True)
+
+    print("[2/4] caching the frozen backbone's features (MobileNetV2 + MiniLM)", flush=True)
+    build_feature_cache(NeonConfig(backbone=BACKBONE, image_size=IMAGE, device="cpu"), REPO, data, cache)
+
+    print(f"[3/4] training the decoder from the cache with lerobot-train ({steps} steps)", flush=True)
+    _cli(
+        "lerobot-train",
         [
             "--policy.type=neon",
-            "--policy.backbone=torchvision:mobilenet_v2",
-            "--policy.image_size=96",
+            f"--policy.backbone={BACKBONE}",
+            f"--policy.image_size={IMAGE}",
+            f"--policy.feature_cache={cache}",
             "--policy.push_to_hub=false",
             "--policy.device=cpu",
-            "--policy.scheduler_warmup_steps=50",
-            "--dataset.repo_id=neon/toy_g1",
-            f"--dataset.root={train_root}",
-            "--dataset.video_backend=pyav",
-            f"--steps={steps or 400}",
+            "--policy.scheduler_warmup_steps=100",
+            f"--policy.scheduler_decay_steps={steps}",
+            f"--dataset.repo_id={REPO}",
+            f"--dataset.root={cache / 'dataset'}",
+            f"--steps={steps}",
             "--batch_size=16",
             "--num_workers=1",
-            "--log_freq=50",
-            f"--save_freq={steps or 400}",
-            f"--output_dir={run_dir}",
+            "--log_freq=200",
+            f"--save_freq={steps}",
+            f"--output_dir={train}",
             "--wandb.enable=false",
             *(extra or []),
-        ]
+        ],
     )
-    ckpt = run_dir / "checkpoints" / "last" / "pretrained_model"
-    print("[3/3] held-out evaluation", flush=True)
-    report = heldout_error(ckpt, test_root, repo_id="neon/toy_g1_test")
-    print(json.dumps(report, indent=2))
+    ckpt = train / "checkpoints" / "last" / "pretrained_model"
+
+    print(f"[4/4] evaluating in the sim with lerobot-eval ({eval_episodes} held-out seeds each)", flush=True)
+    trained = _eval(ckpt, evals / "trained", eval_episodes, seed=5000)
+    untrained_ckpt = _untrained_checkpoint(cache, data, work / "untrained")
+    untrained = _eval(untrained_ckpt, evals / "untrained", eval_episodes, seed=5000)
+    report = {
+        "task": TASK,
+        "eval_episodes": eval_episodes,
+        "trained_pc_success": trained["pc_success"],
+        "untrained_pc_success": untrained["pc_success"],
+        "train_steps": steps,
+        "demo_wall_clock_min": round((time.perf_counter() - t_start) / 60, 1),
+    }
+    print("\n=== Neon demo ===")
+    print(
+        f"success on '{TASK}' over {eval_episodes} held-out episodes: trained {trained['pc_success']:.0f}% vs "
+        f"untrained {untrained['pc_success']:.0f}%"
+    )
     print(f"checkpoint: {ckpt}")
+    videos = trained.get("video_paths") or []
+    print(f"evaluation videos: {Path(videos[0]).parent if videos else evals / 'trained' / 'videos'}")
+    print(json.dumps(report))
     return 0

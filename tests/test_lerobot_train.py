@@ -6,7 +6,7 @@ import pytest
 import torch
 from helpers import run_cli
 
-from lerobot_policy_neon.evaluation.toy_eval import load_policy
+from lerobot_policy_neon.evaluation.checkpoint import load_policy
 
 pytestmark = pytest.mark.slow
 
