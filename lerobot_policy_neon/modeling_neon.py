@@ -18,6 +18,7 @@ from .model.golf import GolfHead
 from .model.layers import MLPEncoder
 
 TASK = "task"
+SAVED_PROCESSOR_DIR = "backbone_processor"  # a tokenizer/processor built in code, saved with the checkpoint
 
 
 class NeonPolicy(PreTrainedPolicy):
@@ -34,7 +35,7 @@ class NeonPolicy(PreTrainedPolicy):
         # With a cache, a backbone rebuildable from its public source is only built when live frames
         # arrive (eval, serving); a random twin is built now, since its weights go into the checkpoint.
         if self.cache is None or not has_pretrained_source(config):
-            self.backbone = build_backbone(config)
+            self.backbone = build_backbone(config, _saved_processor_dir(config))
             hidden = self.backbone.hidden_size
         else:
             hidden = self.cache.hidden_size
@@ -167,7 +168,8 @@ class NeonPolicy(PreTrainedPolicy):
 
     def _memory(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
         if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
-            self.backbone = build_backbone(self.config).to(self.token_proj[0].weight.device)
+            self.backbone = build_backbone(self.config, _saved_processor_dir(self.config))
+            self.backbone.to(self.token_proj[0].weight.device)
         tokens, mask = self.backbone(frames, text)
         return self.token_proj(tokens.float()), mask
 
@@ -179,6 +181,19 @@ class NeonPolicy(PreTrainedPolicy):
             state = {k: v for k, v in state.items() if not k.startswith("backbone.")}
         state = {k: v.contiguous() for k, v in state.items()}
         super()._save_pretrained(save_directory, state_dict=state)
+        processor = self.backbone.code_built_processor() if "backbone" in self._modules else None
+        if processor is not None:
+            processor.save_pretrained(str(Path(save_directory) / SAVED_PROCESSOR_DIR))
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path, *, config: NeonConfig | None = None, **kwargs):
+        """As LeRobot's, and records the checkpoint folder so a saved tokenizer/processor is reused."""
+        if config is None and Path(pretrained_name_or_path).is_dir():
+            from lerobot.configs.policies import PreTrainedConfig
+
+            config = PreTrainedConfig.from_pretrained(pretrained_name_or_path)
+            config.pretrained_path = Path(pretrained_name_or_path)
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
 
     @classmethod
     def _load_as_safetensor(cls, model: NeonPolicy, model_file: str, map_location: str, strict: bool):
@@ -199,6 +214,11 @@ class NeonPolicy(PreTrainedPolicy):
 
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+
+def _saved_processor_dir(config: NeonConfig) -> str | None:
+    path = Path(config.pretrained_path) / SAVED_PROCESSOR_DIR if config.pretrained_path else None
+    return str(path) if path is not None and path.is_dir() else None
 
 
 def _open_cache(config: NeonConfig):

@@ -49,6 +49,7 @@ def test_train_save_and_continue_from_checkpoint(toy_dataset, tmp_path, backbone
     for f in ("config.json", "model.safetensors", "policy_preprocessor.json", "policy_postprocessor.json"):
         assert (ckpt / f).is_file(), f
     assert json.loads((ckpt / "config.json").read_text())["backbone"] == backbone
+    assert (ckpt / "backbone_processor").is_dir()  # the twin's code-built tokenizer/processor travels along
 
     # fine-tune from the checkpoint, and resume the interrupted run where it stopped
     run_cli("lerobot-train", train_args(toy_dataset, tmp_path / "ft", 2, f"--policy.path={ckpt}"))

@@ -121,6 +121,9 @@ def test_save_load_gives_identical_actions(tmp_path, policy):
     assert torch.equal(before, after)
     with safe_open(tmp_path / "model.safetensors", "pt") as f:  # a random twin has no source: it is saved
         assert any(k.startswith("backbone.") for k in f.keys())
+    # its tokenizer was built in code: saved into the checkpoint and reloaded from there
+    assert (tmp_path / "backbone_processor" / "tokenizer.json").is_file()
+    assert loaded.backbone.text.tokenizer.name_or_path == str(tmp_path / "backbone_processor")
 
 
 @pytest.mark.skipif(

@@ -33,31 +33,43 @@ def detect_family(backbone: str, revision: str | None = None) -> str:
     return MODEL_TYPES[model_type]
 
 
-def build_backbone(cfg) -> Backbone:
+def build_backbone(cfg, saved_processor: str | None = None) -> Backbone:
     """Build the frozen backbone a NeonConfig names (downloads only for Hub ids not in the cache).
-    Random twins are seeded, so the same config always gives the same weights."""
+    Random twins are seeded, so the same config always gives the same weights; `saved_processor`
+    is a checkpoint's copy of a tokenizer/processor that was built in code."""
     with torch.random.fork_rng():
         torch.manual_seed(0)
-        return _build(cfg)
+        return _build(cfg, saved_processor)
 
 
-def _build(cfg) -> Backbone:
+def _build(cfg, saved_processor: str | None) -> Backbone:
     family = cfg.backbone_family or detect_family(cfg.backbone, cfg.backbone_revision)
     if family == "torchvision":
         from .torchvision_cnn import TorchvisionBackbone
 
         if cfg.backbone == "tiny:torchvision":
             # A random ResNet18 keeps signal through depth (random MobileNetV2 features vanish).
-            return TorchvisionBackbone("resnet18", "tiny:bert", pretrained=False, name=cfg.backbone)
+            return TorchvisionBackbone(
+                "resnet18", "tiny:bert", pretrained=False, name=cfg.backbone, saved_processor=saved_processor
+            )
         arch = cfg.backbone.removeprefix("torchvision:")
         return TorchvisionBackbone(
-            arch, cfg.text_encoder, pretrained=cfg.pretrained_backbone_weights, name=cfg.backbone
+            arch,
+            cfg.text_encoder,
+            pretrained=cfg.pretrained_backbone_weights,
+            name=cfg.backbone,
+            saved_processor=saved_processor,
         )
     if family == "qwen2_5_vl":
         from .qwen2_5_vl import QwenVideoBackbone
 
         return QwenVideoBackbone(
-            cfg.backbone, cfg.backbone_revision, cfg.select_layer, cfg.backbone_dtype, cfg.image_size
+            cfg.backbone,
+            cfg.backbone_revision,
+            cfg.select_layer,
+            cfg.backbone_dtype,
+            cfg.image_size,
+            saved_processor=saved_processor,
         )
     raise ValueError(f"backbone_family={family!r} is not supported; expected one of torchvision, qwen2_5_vl")
 

@@ -25,6 +25,10 @@ class Backbone(nn.Module):
     # feature cache then stores frames and assembles windows at lookup time.
     per_frame: bool = False
 
+    def code_built_processor(self):
+        """A tokenizer/processor built in code (tiny twins), saved into checkpoints; else None."""
+        return None
+
     def identity(self) -> dict:
         """Everything that changes the features, for cache keys and model cards."""
         raise NotImplementedError

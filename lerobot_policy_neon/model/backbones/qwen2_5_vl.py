@@ -95,11 +95,15 @@ class QwenVideoBackbone(Backbone):
         dtype: str = "float32",
         image_size: int = 224,
         truncate: bool = True,
+        saved_processor: str | None = None,
     ):
         super().__init__()
         self.name, self.revision, self.image_size = name, revision, image_size
         if name == TINY_ID:
-            self.processor = tiny_processor()
+            # the copy saved in a checkpoint wins over the one built in code
+            self.processor = (
+                Qwen2_5_VLProcessor.from_pretrained(saved_processor) if saved_processor else tiny_processor()
+            )
             full = Qwen2_5_VLForConditionalGeneration(tiny_config(self.processor.tokenizer)).to(
                 _DTYPES[dtype]
             )
@@ -128,6 +132,9 @@ class QwenVideoBackbone(Backbone):
         self.hidden_size = int(self.model.config.text_config.hidden_size)
         self._prefix_len = len(self.processor.tokenizer(PROMPT_PREFIX)["input_ids"])
         self.freeze()
+
+    def code_built_processor(self):
+        return None if self.pretrained_source else self.processor
 
     def identity(self) -> dict:
         return {

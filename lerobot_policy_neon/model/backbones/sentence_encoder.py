@@ -34,11 +34,13 @@ class SentenceEncoder(nn.Module):
     Instructions repeat across a dataset, so embeddings are memoised per string.
     """
 
-    def __init__(self, name: str, revision: str | None = None):
+    def __init__(self, name: str, revision: str | None = None, saved_tokenizer: str | None = None):
         super().__init__()
         self.name, self.revision = name, revision
         if name == TINY_BERT:
             self.model, self.tokenizer = _tiny_bert()
+            if saved_tokenizer:  # the copy saved in a checkpoint wins over the one built in code
+                self.tokenizer = AutoTokenizer.from_pretrained(saved_tokenizer)
             self.pretrained_source = False
         else:
             self.tokenizer = AutoTokenizer.from_pretrained(name, revision=revision)

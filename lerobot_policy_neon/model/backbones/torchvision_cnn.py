@@ -44,6 +44,7 @@ class TorchvisionBackbone(Backbone):
         pretrained: bool = True,
         text_revision: str | None = None,
         name: str | None = None,
+        saved_processor: str | None = None,
     ):
         super().__init__()
         if arch not in ARCHS:
@@ -54,7 +55,7 @@ class TorchvisionBackbone(Backbone):
         model = getattr(torchvision.models, ctor)(weights=weights if pretrained else None)
         self.arch, self.pretrained, self.name = arch, pretrained, name or f"torchvision:{arch}"
         self.trunk = trunk(model)
-        self.text = SentenceEncoder(text_encoder, revision=text_revision)
+        self.text = SentenceEncoder(text_encoder, revision=text_revision, saved_tokenizer=saved_processor)
         self.c_img, self.c_text = channels, self.text.hidden_size
         self.hidden_size = channels + POS_DIM + self.c_text
         # Only pretrained parts stay out of the checkpoint; a random trunk or tiny text model is saved.
@@ -62,6 +63,9 @@ class TorchvisionBackbone(Backbone):
         self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1), persistent=False)
         self.freeze()
+
+    def code_built_processor(self):
+        return None if self.text.pretrained_source else self.text.tokenizer
 
     def identity(self) -> dict:
         return {
