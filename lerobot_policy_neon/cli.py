@@ -15,7 +15,26 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser(
         "cache-features", help="run the frozen backbone over a dataset once (see --help)", add_help=False
     )
+    data = sub.add_parser("data", help="dataset tools")
+    data_sub = data.add_subparsers(dest="data_command", required=True)
+    conv = data_sub.add_parser(
+        "from-unitree-g1", help="convert a LeRobot unitree_g1 recording to Neon's layout"
+    )
+    conv.add_argument("src", help="root of the recorded LeRobot v3 dataset")
+    conv.add_argument("--repo-id", required=True, help="the recorded dataset's repo id")
+    conv.add_argument("--out", required=True, help="root of the converted dataset")
+    conv.add_argument("--out-repo-id", default=None)
+    conv.add_argument(
+        "--control-mode", default="arms_only", choices=["arms_only", "upper_body", "whole_body"]
+    )
     args, rest = parser.parse_known_args(argv)
+    if args.command == "data":
+        from .data.from_unitree_g1 import convert_unitree_g1_dataset
+
+        print(
+            convert_unitree_g1_dataset(args.src, args.repo_id, args.out, args.control_mode, args.out_repo_id)
+        )
+        return 0
     if args.command == "cache-features":
         from .data.cache_cli import cache_features
 

@@ -1,0 +1,111 @@
+"""Golf head conditioning: chunk-query cross-attention vs attention pooling, same data and budget.
+
+    python benchmarks/conditioning.py --cache <feature cache dir> [--steps 600]
+
+Trains both variants of the CPU preset's decoder from a feature cache (e.g. the one `make demo`
+builds in outputs/demo/cache) on the first 80% of episodes and reports the action MSE (normalised
+units, all 16 chunk steps) on the held-out 20%, plus decoder latency. Last line: JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.data.feature_cache import FeatureCache, fill_features
+from lerobot_policy_neon.modeling_neon import NeonPolicy
+from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
+
+
+def run(cache: Path, conditioning: str, steps: int, batch: int) -> dict:
+    ident = FeatureCache(cache).identity
+    meta = LeRobotDataset(ident["dataset"]["repo_id"], root=cache / "dataset").meta
+    cfg = NeonConfig(
+        backbone=ident["backbone"]["id"],
+        image_size=ident["image_size"],
+        device="cpu",
+        feature_cache=str(cache),
+        conditioning=conditioning,
+    )
+    fill_features(cfg, meta)
+    torch.manual_seed(0)
+    policy = NeonPolicy(cfg, dataset_meta=meta)
+    n_eps = meta.total_episodes
+    split = int(0.8 * n_eps)
+    delta = {"action": [i / meta.fps for i in range(cfg.chunk_size)]}
+    train = LeRobotDataset(
+        meta.repo_id, root=cache / "dataset", episodes=list(range(split)), delta_timestamps=delta
+    )
+    test = LeRobotDataset(
+        meta.repo_id, root=cache / "dataset", episodes=list(range(split, n_eps)), delta_timestamps=delta
+    )
+    pre, _ = make_neon_pre_post_processors(cfg, meta.stats)
+    opt = cfg.get_optimizer_preset().build(policy.get_optim_params())
+    sched = cfg.get_scheduler_preset().build(opt, steps)
+    loader = torch.utils.data.DataLoader(train, batch_size=batch, shuffle=True, drop_last=True)
+    it, t0 = iter(loader), time.perf_counter()
+    policy.train()
+    for _ in range(steps):
+        try:
+            b = next(it)
+        except StopIteration:
+            it = iter(loader)
+            b = next(it)
+        loss, _ = policy(pre(b))
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.get_optim_params(), cfg.optimizer_grad_clip_norm)
+        opt.step()
+        sched.step()
+    train_s = time.perf_counter() - t0
+    policy.eval()
+    losses = []
+    with torch.no_grad():
+        for b in torch.utils.data.DataLoader(test, batch_size=64):
+            losses.append(policy(pre(b), reduction="none")[0])
+        tokens, mask = policy.cache.lookup(b["index"][:1], b["task"][:1], cfg.observation_delta_indices)
+        memory, cond = policy.token_proj(tokens), policy.proprio(pre(b)["observation.state"][:1])
+        times = []
+        for _ in range(30):
+            t = time.perf_counter()
+            policy.head.sample(memory, mask, cond)
+            times.append(time.perf_counter() - t)
+    return {
+        "conditioning": conditioning,
+        "heldout_mse": torch.cat(losses).mean().item(),
+        "trainable_params": policy.trainable_parameters(),
+        "train_s": round(train_s, 1),
+        "decoder_ms_p50_b1": round(1e3 * statistics.median(times), 2),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cache", type=Path, required=True)
+    ap.add_argument("--steps", type=int, default=600)
+    ap.add_argument("--batch-size", type=int, default=16)
+    args = ap.parse_args()
+    torch.set_num_threads(2)
+    rows = [run(args.cache, c, args.steps, args.batch_size) for c in ("xattn", "pool")]
+    for r in rows:
+        print(
+            f"{r['conditioning']:6} held-out MSE {r['heldout_mse']:.4f}  params {r['trainable_params']:,}  "
+            f"train {r['train_s']} s  decoder {r['decoder_ms_p50_b1']} ms"
+        )
+    print(
+        json.dumps(
+            {f"{r['conditioning']}_{k}": r[k] for r in rows for k in ("heldout_mse", "decoder_ms_p50_b1")}
+            | {"steps": args.steps}
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
