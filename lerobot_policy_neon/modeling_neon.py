@@ -69,7 +69,10 @@ class NeonPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         if self.cache is not None and not any(k in batch for k in self.config.cameras):
             state, text = self._state_and_text(batch)
-            tokens, mask = self.cache.lookup(batch["index"], text, self.config.observation_delta_indices)
+            views = self.cache.random_views(len(text)) if self.training else None
+            tokens, mask = self.cache.lookup(
+                batch["index"], text, self.config.observation_delta_indices, views
+            )
             device = self.token_proj[0].weight.device
             memory, mask = self.token_proj(tokens.to(device)), mask.to(device)
         else:

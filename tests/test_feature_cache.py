@@ -135,3 +135,25 @@ def test_two_process_build_equals_one_process(cache, toy_dataset, tmp_path):
         ],
     )
     assert digest(out) == digest(cache)
+
+
+def test_augmented_views_are_cached_deterministically(cache, toy_dataset, tmp_path):
+    out = build_feature_cache(
+        cfg_for(), REPO, toy_dataset, tmp_path / "aug", shard_size=64, augment_views=2, progress=False
+    )
+    c, plain = FeatureCache(out), FeatureCache(cache)
+    assert c.layout.views == 3 and c.identity["augment_views"] == 2
+    idx, tasks, deltas = torch.tensor([3, 40, 100]), ["follow the square"] * 3, [-3, -2, -1, 0]
+    base, _ = plain.lookup(idx, tasks, deltas)
+    v0, _ = c.lookup(idx, tasks, deltas, torch.zeros(3, dtype=torch.long))
+    v2, _ = c.lookup(idx, tasks, deltas, torch.full((3,), 2))
+    torch.testing.assert_close(v0, base)  # view 0 is the frame itself
+    assert (v2 - v0).abs().max() > 1e-3  # an augmented view is not
+    again = build_feature_cache(
+        cfg_for(), REPO, toy_dataset, tmp_path / "aug2", shard_size=64, augment_views=2, progress=False
+    )
+    assert digest(out) == digest(again)
+    with pytest.raises(StaleCacheError, match="augment_views"):
+        build_feature_cache(cfg_for(), REPO, toy_dataset, out, shard_size=64, augment_views=1, progress=False)
+    policy = NeonPolicy(cfg_for(feature_cache=str(out))).train()
+    assert policy.cache.random_views(200).unique().numel() == 3

@@ -27,6 +27,10 @@ class CacheFeaturesConfig:
     batch_size: int = 16
     shard_size: int = 256
     store_dtype: str = "float16"
+    # K augmented views per frame (random-resized crop + colour jitter, fixed per episode and view);
+    # training then draws one of the 1 + K stored views per sample. Exact caching excludes live
+    # augmentation, so this is how a cached run gets image augmentation.
+    augment_views: int = 0
 
     def __post_init__(self):
         policy_path = parser.get_path_arg("policy")
@@ -72,6 +76,7 @@ def cache_features(cfg: CacheFeaturesConfig) -> Path:
         rank=rank,
         world_size=world,
         device=device,
+        augment_views=cfg.augment_views,
     )
     if rank == 0:
         print(

@@ -32,6 +32,8 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 from tqdm import tqdm
 
+from .augment import augment
+
 FORMAT_VERSION = 1
 CACHE_FILE = "cache.json"
 STORE_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
@@ -57,8 +59,11 @@ def dataset_fingerprint(root: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
-def cache_identity(cfg, backbone, repo_id: str, root: str | Path, store_dtype: str) -> dict:
+def cache_identity(
+    cfg, backbone, repo_id: str, root: str | Path, store_dtype: str, augment_views: int = 0
+) -> dict:
     return {
+        "augment_views": augment_views,
         "format": FORMAT_VERSION,
         "dataset": {"repo_id": repo_id, "fingerprint": dataset_fingerprint(root)},
         "backbone": backbone.identity(),
@@ -87,6 +92,7 @@ class CacheLayout:
     num_frames: int
     shard_size: int
     episodes: list[tuple[int, int]]  # (dataset_from_index, dataset_to_index) per episode
+    views: int = 1  # 1 + the number of augmented views stored per frame
 
     @property
     def num_shards(self) -> int:
@@ -136,6 +142,7 @@ def build_feature_cache(
     world_size: int = 1,
     device: str = "cpu",
     progress: bool = True,
+    augment_views: int = 0,
 ) -> Path:
     """Compute (or finish computing) the cache; returns its directory. Refuses a stale cache."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -147,7 +154,12 @@ def build_feature_cache(
     backbone = build_backbone(policy_cfg).to(device)
     meta_ds = LeRobotDataset(repo_id, root=root, video_backend="pyav")
     fill_features(policy_cfg, meta_ds.meta)
-    ident = cache_identity(policy_cfg, backbone, repo_id, root, store_dtype)
+    if augment_views and not backbone.per_frame:
+        raise ValueError(
+            f"augment_views={augment_views}: augmented views are cached for per-frame backbones "
+            f"(torchvision) only; {backbone.family} tokens depend on the whole clip"
+        )
+    ident = cache_identity(policy_cfg, backbone, repo_id, root, store_dtype, augment_views)
     existing = out / CACHE_FILE
     if existing.is_file():
         old = json.loads(existing.read_text())["identity"]
@@ -167,6 +179,7 @@ def build_feature_cache(
         episodes=[
             (int(a), int(b)) for a, b in zip(eps["dataset_from_index"], eps["dataset_to_index"], strict=True)
         ],
+        views=1 + augment_views,
     )
     if backbone.per_frame:
         ds = meta_ds
@@ -196,7 +209,14 @@ def build_feature_cache(
                 ]
             ).to(device)
             with torch.no_grad():
-                if backbone.per_frame:  # (B, V, C, H, W) -> (B, V, n, C)
+                if backbone.per_frame and augment_views:  # (B, 1 + K, V, n, C); view 0 = the frame itself
+                    eps = [int(it["episode_index"]) for it in items]
+                    views = [frames] + [
+                        torch.stack([augment(f, e, v) for f, e in zip(frames, eps, strict=True)])
+                        for v in range(1, augment_views + 1)
+                    ]
+                    feats.append(torch.stack([backbone.encode_frames(x) for x in views], 1).to(dtype).cpu())
+                elif backbone.per_frame:  # (B, V, C, H, W) -> (B, V, n, C)
                     feats.append(backbone.encode_frames(frames).to(dtype).cpu())
                 else:  # (B, T, V, C, H, W) -> tokens (B, N, D)
                     tokens, mask = backbone(frames, [it["task"] for it in items])
@@ -367,16 +387,24 @@ class FeatureCache:
             raise KeyError(f"task(s) {missing} are not in feature cache {self.path}")
         return torch.stack([self._text[t] for t in tasks])
 
+    def random_views(self, n: int) -> torch.Tensor | None:
+        """One stored view per sample (0 is the unaugmented frame), for training; None if none stored."""
+        return torch.randint(0, self.layout.views, (n,)) if self.layout.views > 1 else None
+
     def lookup(
-        self, index: torch.Tensor, tasks: list[str], deltas: list[int]
+        self, index: torch.Tensor, tasks: list[str], deltas: list[int], views: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Backbone tokens and mask for the windows ending at dataset frames `index` (B,)."""
+        """Backbone tokens and mask for the windows ending at dataset frames `index` (B,); `views`
+        picks a stored augmented view per sample (default: view 0, the frames themselves)."""
         from ..model.backbones.torchvision_cnn import TorchvisionBackbone
 
         index = index.reshape(-1).long().cpu()
         if self.layout.per_frame:
             win = _window_indices(index, deltas, _episode_bounds(index, self.layout.episodes))  # (B, T)
-            rows = torch.cat(self._rows(win.reshape(-1), "features"))  # (B*T, V, n, C)
+            rows = torch.cat(self._rows(win.reshape(-1), "features"))  # (B*T, [views,] V, n, C)
+            if self.layout.views > 1:
+                pick = torch.zeros(len(index), dtype=torch.long) if views is None else views.long()
+                rows = rows[torch.arange(rows.shape[0]), pick.repeat_interleave(win.shape[1])]
             feats = rows.reshape(*win.shape, *rows.shape[1:]).float()
             return TorchvisionBackbone.assemble(feats, self.text_embeddings(tasks).float())
         feats, masks = self._rows(index, "features"), self._rows(index, "mask")
