@@ -71,6 +71,26 @@ def time_training(root: Path, cfg: NeonConfig, steps: int, batch_size: int, work
     return {"step_s_p50": s, "steps_per_s": 1.0 / s, "samples_per_s": batch_size / s}
 
 
+QWEN25_VL_7B_HIDDEN = 3584  # hidden_size in Qwen/Qwen2.5-VL-7B-Instruct's config.json
+
+
+def qwen_video_tokens_per_window(image_size: int, n_frames: int = 4) -> int:
+    """Video tokens a Qwen2.5-VL window yields for one camera: the tiny twin's processor has the
+    real one's geometry (14 px patches, 2x2 merge, 2-frame temporal patches), so the count is the
+    3B/7B count. The instruction adds its own tokens (about ten for a short command)."""
+    from lerobot_policy_neon.model.backbones.qwen2_5_vl import tiny_processor
+
+    proc = tiny_processor()
+    px = image_size * image_size
+    out = proc(
+        text=["<|vision_start|><|video_pad|><|vision_end|>"],
+        videos=[torch.rand(n_frames, 3, image_size, image_size)],
+        videos_kwargs={"do_rescale": False, "size": {"shortest_edge": px, "longest_edge": px}},
+        return_tensors="pt",
+    )
+    return int((out["input_ids"] == proc.video_token_id).sum())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=20)
@@ -99,6 +119,8 @@ def main() -> None:
             args.workers,
         )
     ratio = cached["steps_per_s"] / live["steps_per_s"]
+    q_tokens = qwen_video_tokens_per_window(224)
+    q_bytes = q_tokens * QWEN25_VL_7B_HIDDEN * 2  # fp16
     print(f"dataset: {frames} frames, {args.image_size}px, batch {args.batch_size}, window 4 frames")
     print(f"{'mode':8} {'steps/s':>8} {'samples/s':>10}")
     for name, r in (("live", live), ("cached", cached)):
