@@ -129,8 +129,14 @@ def main() -> None:
         f"speed-up {ratio:.1f}x; cache build {build_s:.1f} s, {size / 1e6:.1f} MB ({size / frames / 1e3:.1f} kB/frame)"
     )
     print(
+        f"Qwen2.5-VL-7B-sized cache (computed, not run): {q_tokens} video tokens per 224 px 4-frame window x "
+        f"{QWEN25_VL_7B_HIDDEN} x 2 bytes = {q_bytes / 1e6:.2f} MB per frame and camera, plus "
+        f"{QWEN25_VL_7B_HIDDEN * 2 / 1e3:.1f} kB per instruction token"
+    )
+    print(
         json.dumps(
             {
+                "qwen2_5_vl_7b_video_bytes_per_frame_computed": q_bytes,
                 "live_steps_per_s": round(live["steps_per_s"], 3),
                 "cached_steps_per_s": round(cached["steps_per_s"], 3),
                 "live_samples_per_s": round(live["samples_per_s"], 1),
