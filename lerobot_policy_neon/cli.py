@@ -27,7 +27,20 @@ def main(argv: list[str] | None = None) -> int:
     conv.add_argument(
         "--control-mode", default="arms_only", choices=["arms_only", "upper_body", "whole_body"]
     )
+    card = sub.add_parser("card", help="write a Neon model card (README.md) for a local checkpoint")
+    card.add_argument("checkpoint", help="a .../pretrained_model folder")
+    card.add_argument("--eval-info", default=None, help="an eval_info.json to report (default: next to it)")
+    card.add_argument("--out", default=None, help="where to write (default: <checkpoint>/README.md)")
     args, rest = parser.parse_known_args(argv)
+    if args.command == "card":
+        from pathlib import Path
+
+        from .evaluation.model_card import checkpoint_card
+
+        out = Path(args.out or Path(args.checkpoint) / "README.md")
+        out.write_text(checkpoint_card(args.checkpoint, args.eval_info))
+        print(f"model card: {out}")
+        return 0
     if args.command == "data":
         from .data.from_unitree_g1 import convert_unitree_g1_dataset
 

@@ -215,6 +215,40 @@ class NeonPolicy(PreTrainedPolicy):
             )
         return model
 
+    def generate_model_card(self, dataset_repo_id, model_type, license, tags, cfg=None, dataset_meta=None):
+        """The Hub README LeRobot writes on `--policy.push_to_hub=true`: Neon's own card."""
+        from huggingface_hub import ModelCard, ModelCardData
+
+        from .evaluation.model_card import card_markdown
+
+        data = ModelCardData(
+            license=license or "apache-2.0",
+            library_name="lerobot",
+            pipeline_tag="robotics",
+            tags=sorted(set(tags or []) | {"robotics", "lerobot", "neon", "unitree-g1"}),
+            model_name=model_type,
+            datasets=dataset_repo_id,
+        )
+        train = {"dataset": {"repo_id": dataset_repo_id}}
+        if cfg is not None:
+            train.update(steps=cfg.steps, batch_size=cfg.batch_size)
+        dataset = None
+        if dataset_meta is not None:
+            dataset = {
+                "episodes": dataset_meta.total_episodes,
+                "frames": dataset_meta.total_frames,
+                "fps": dataset_meta.fps,
+            }
+        body = card_markdown(
+            self.config,
+            self.trainable_parameters(),
+            sum(p.numel() for p in self.parameters()),
+            train=train,
+            dataset=dataset,
+            repo_id=self.config.repo_id,
+        )
+        return ModelCard(f"---\n{data.to_yaml()}\n---\n\n{body}")
+
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
 
