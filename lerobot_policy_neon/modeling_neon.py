@@ -6,7 +6,6 @@ from collections import deque
 from pathlib import Path
 
 import torch
-import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
 from lerobot.utils.device_utils import resolve_safetensors_device
@@ -14,6 +13,7 @@ from torch import Tensor, nn
 
 from .configuration_neon import NeonConfig
 from .model.backbones import build_backbone, has_pretrained_source
+from .model.backbones.base import resize_frames
 from .model.golf import GolfHead
 from .model.layers import MLPEncoder
 
@@ -114,7 +114,7 @@ class NeonPolicy(PreTrainedPolicy):
         if missing:
             raise KeyError(f"observation is missing camera(s) {missing}; this policy expects {cfg.cameras}")
         state, text = self._state_and_text(batch)
-        frames = [self._resize(batch[k]) for k in cfg.cameras]
+        frames = [resize_frames(batch[k], cfg.image_size) for k in cfg.cameras]
         if live:
             frames = self._window(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
         else:
@@ -144,20 +144,6 @@ class NeonPolicy(PreTrainedPolicy):
         if len(text) != state.shape[0]:
             raise ValueError(f"batch[{TASK!r}] has {len(text)} instructions for a batch of {state.shape[0]}")
         return state, list(text)
-
-    def _resize(self, img: Tensor) -> Tensor:
-        s = self.config.image_size
-        if img.shape[-2:] == (s, s):
-            return img
-        lead = img.shape[:-3]
-        out = F.interpolate(
-            img.reshape(-1, *img.shape[-3:]).float(),
-            size=(s, s),
-            mode="bilinear",
-            antialias=True,
-            align_corners=False,
-        )
-        return out.reshape(*lead, *out.shape[-3:])
 
     def _window(self, frame: Tensor) -> Tensor:
         """Push a live frame; return the last n_obs_frames frames every frame_stride (oldest first).

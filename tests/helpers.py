@@ -47,3 +47,28 @@ def run_cli(
             f"{name} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-8000:]}"
         )
     return proc
+
+
+def tiny_train_args(
+    root: Path, repo_id: str, out: Path, *extra: str, steps: int = 2, image: int = 64
+) -> list[str]:
+    """`lerobot-train` arguments for a few steps of a tiny Neon on a local dataset."""
+    return [
+        "--policy.type=neon",
+        "--policy.backbone=tiny:torchvision",
+        f"--policy.image_size={image}",
+        "--policy.hidden_dim=64",
+        "--policy.n_heads=4",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        f"--dataset.repo_id={repo_id}",
+        f"--dataset.root={root}",
+        "--dataset.video_backend=pyav",
+        f"--steps={steps}",
+        "--batch_size=4",
+        f"--save_freq={steps}",
+        f"--output_dir={out}",
+        "--num_workers=0",
+        "--wandb.enable=false",
+        *extra,
+    ]

@@ -4,7 +4,7 @@ remote axes action; made here, since no G1 is reachable) converts to Neon's layo
 import numpy as np
 import pytest
 import torch
-from helpers import run_cli
+from helpers import run_cli, tiny_train_args
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_policy_neon.g1.embodiment import JOINTS
@@ -88,27 +88,7 @@ def test_convert_maps_by_name_and_trains(unitree_recording, tmp_path):
         f["observation.state"][-3:], torch.tensor([0.2, -0.1, -0.3]) * 3
     )  # command in force
     assert ds[12]["observation.state"][-3:].abs().sum() == 0  # a new episode starts with no command
-    run_cli(
-        "lerobot-train",
-        [
-            "--policy.type=neon",
-            "--policy.backbone=tiny:torchvision",
-            "--policy.image_size=48",
-            "--policy.hidden_dim=64",
-            "--policy.n_heads=4",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--dataset.repo_id=me/g1_neon",
-            f"--dataset.root={out}",
-            "--dataset.video_backend=pyav",
-            "--steps=1",
-            "--batch_size=4",
-            "--save_freq=1",
-            f"--output_dir={tmp_path / 'train'}",
-            "--num_workers=0",
-            "--wandb.enable=false",
-        ],
-    )
+    run_cli("lerobot-train", tiny_train_args(out, "me/g1_neon", tmp_path / "train", steps=1, image=48))
 
 
 def test_missing_names_are_reported(unitree_recording, tmp_path):

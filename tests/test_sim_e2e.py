@@ -4,7 +4,7 @@ import json
 
 import pytest
 import torch
-from helpers import run_cli
+from helpers import run_cli, tiny_train_args
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_policy_neon.sim.record import record_expert
@@ -30,27 +30,7 @@ def test_recorded_dataset_has_unitree_g1_keys(reach_dataset):
 
 
 def test_lerobot_eval_runs_a_neon_checkpoint_in_the_sim(reach_dataset, tmp_path):
-    run_cli(
-        "lerobot-train",
-        [
-            "--policy.type=neon",
-            "--policy.backbone=tiny:torchvision",
-            "--policy.image_size=64",
-            "--policy.hidden_dim=64",
-            "--policy.n_heads=4",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--dataset.repo_id=neon/sim_reach",
-            f"--dataset.root={reach_dataset}",
-            "--dataset.video_backend=pyav",
-            "--steps=2",
-            "--batch_size=4",
-            "--save_freq=2",
-            f"--output_dir={tmp_path / 'train'}",
-            "--num_workers=0",
-            "--wandb.enable=false",
-        ],
-    )
+    run_cli("lerobot-train", tiny_train_args(reach_dataset, "neon/sim_reach", tmp_path / "train"))
     ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
     out = tmp_path / "eval"
     run_cli(
@@ -97,27 +77,7 @@ def test_lerobot_record_with_sim_robot_and_expert_teleop_trains(tmp_path):
     assert ds.meta.features["action"]["names"][3] == "kLeftElbow.q"
     actions = torch.stack([ds[i]["action"] for i in range(0, ds.num_frames, 5)])
     assert actions[:, :14].std(0).max() > 0.01  # the expert moved the arms
-    run_cli(
-        "lerobot-train",
-        [
-            "--policy.type=neon",
-            "--policy.backbone=tiny:torchvision",
-            "--policy.image_size=64",
-            "--policy.hidden_dim=64",
-            "--policy.n_heads=4",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--dataset.repo_id=neon/rec_push",
-            f"--dataset.root={root}",
-            "--dataset.video_backend=pyav",
-            "--steps=2",
-            "--batch_size=4",
-            "--save_freq=2",
-            f"--output_dir={tmp_path / 'train'}",
-            "--num_workers=0",
-            "--wandb.enable=false",
-        ],
-    )
+    run_cli("lerobot-train", tiny_train_args(root, "neon/rec_push", tmp_path / "train"))
     assert (
         tmp_path / "train" / "checkpoints" / "000002" / "pretrained_model" / "model.safetensors"
     ).is_file()

@@ -32,6 +32,7 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 from tqdm import tqdm
 
+from ..model.backbones.base import resize_frames
 from .augment import augment
 
 FORMAT_VERSION = 1
@@ -204,7 +205,9 @@ def build_feature_cache(
             items = [ds[i] for i in range(start, min(start + batch_size, hi))]
             frames = torch.stack(
                 [
-                    torch.stack([_resize(it[c], policy_cfg.image_size) for c in policy_cfg.cameras], dim=-4)
+                    torch.stack(
+                        [resize_frames(it[c], policy_cfg.image_size) for c in policy_cfg.cameras], dim=-4
+                    )
                     for it in items
                 ]
             ).to(device)
@@ -261,20 +264,6 @@ def build_feature_cache(
             ),
         )
     return out
-
-
-def _resize(img: torch.Tensor, size: int) -> torch.Tensor:
-    if img.shape[-2:] == (size, size):
-        return img
-    lead = img.shape[:-3]
-    out = torch.nn.functional.interpolate(
-        img.reshape(-1, *img.shape[-3:]).float(),
-        size=(size, size),
-        mode="bilinear",
-        antialias=True,
-        align_corners=False,
-    )
-    return out.reshape(*lead, *out.shape[-3:])
 
 
 def _atomic_save(tensors: dict, path: Path, metadata: dict | None = None) -> None:

@@ -6,6 +6,22 @@ import torch
 from torch import Tensor, nn
 
 
+def resize_frames(img: Tensor, size: int) -> Tensor:
+    """(..., C, H, W) -> (..., C, size, size), bilinear with antialiasing (no-op at the right size).
+    The policy (live frames) and the feature cache (dataset frames) must resize identically."""
+    if img.shape[-2:] == (size, size):
+        return img
+    lead = img.shape[:-3]
+    out = torch.nn.functional.interpolate(
+        img.reshape(-1, *img.shape[-3:]).float(),
+        size=(size, size),
+        mode="bilinear",
+        antialias=True,
+        align_corners=False,
+    )
+    return out.reshape(*lead, *out.shape[-3:])
+
+
 class Backbone(nn.Module):
     """`encode(frames, text) -> (tokens, mask)`.
 
