@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 
@@ -31,7 +32,27 @@ def main(argv: list[str] | None = None) -> int:
     card.add_argument("checkpoint", help="a .../pretrained_model folder")
     card.add_argument("--eval-info", default=None, help="an eval_info.json to report (default: next to it)")
     card.add_argument("--out", default=None, help="where to write (default: <checkpoint>/README.md)")
+    ev = sub.add_parser("eval", help="evaluation")
+    ev_sub = ev.add_subparsers(dest="eval_command", required=True)
+    ol = ev_sub.add_parser(
+        "open-loop", help="compare predicted with recorded actions on a dataset, with plots"
+    )
+    ol.add_argument("--policy.path", dest="policy_path", required=True)
+    ol.add_argument("--dataset.repo_id", dest="repo_id", required=True)
+    ol.add_argument("--dataset.root", dest="root", default=None)
+    ol.add_argument("--episodes", type=int, nargs="+", default=None, help="episode indices (default: all)")
+    ol.add_argument("--action-horizon", type=int, default=16, help="steps executed between two queries")
+    ol.add_argument("--output-dir", default="outputs/open_loop")
     args, rest = parser.parse_known_args(argv)
+    if args.command == "eval":
+        from .evaluation.open_loop import open_loop_eval
+
+        r = open_loop_eval(
+            args.policy_path, args.repo_id, args.root, args.episodes, args.action_horizon, args.output_dir
+        )
+        print(json.dumps({"overall": r["overall"], "per_group": r["per_group"]}, indent=2))
+        print(f"report and plots: {args.output_dir}")
+        return 0
     if args.command == "card":
         from pathlib import Path
 
