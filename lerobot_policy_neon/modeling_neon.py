@@ -69,6 +69,11 @@ class NeonPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         if self.cache is not None and not any(k in batch for k in self.config.cameras):
             state, text = self._state_and_text(batch)
+            if "index" not in batch:
+                raise KeyError(
+                    "training from a feature cache needs the batch's dataset frame 'index' (LeRobot "
+                    "datasets provide it) or the camera frames themselves"
+                )
             views = self.cache.random_views(len(text)) if self.training else None
             tokens, mask = self.cache.lookup(
                 batch["index"], text, self.config.observation_delta_indices, views
