@@ -54,6 +54,7 @@ class NeonConfig(PreTrainedConfig):
     n_obs_frames: int = 4
     frame_stride: int = 1
     image_size: int = 224  # frames are resized to image_size x image_size before the backbone
+    token_pool: int = 1  # CNN family: average-pool the feature map k x k (k^2 fewer tokens per frame)
     camera_keys: list[str] | None = None  # None: every visual input feature
 
     # Actions.
@@ -122,6 +123,7 @@ class NeonConfig(PreTrainedConfig):
             "mlp_ratio",
             "n_heads",
             "n_xattn_layers",
+            "token_pool",
         ):
             _positive(name, getattr(self, name))
         if self.n_action_steps > self.chunk_size:

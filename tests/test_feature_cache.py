@@ -157,3 +157,20 @@ def test_augmented_views_are_cached_deterministically(cache, toy_dataset, tmp_pa
         build_feature_cache(cfg_for(), REPO, toy_dataset, out, shard_size=64, augment_views=1, progress=False)
     policy = NeonPolicy(cfg_for(feature_cache=str(out))).train()
     assert policy.cache.random_views(200).unique().numel() == 3
+
+
+def test_pooled_tokens_match_live_and_are_part_of_the_identity(cache, toy_dataset, tmp_path):
+    cfg = cfg_for(token_pool=2)
+    out = build_feature_cache(cfg, REPO, toy_dataset, tmp_path / "pool", shard_size=64, progress=False)
+    pooled = FeatureCache(out)
+    with pytest.raises(StaleCacheError, match="token_pool"):
+        pooled.check(cfg_for())
+    batch, stats = _first_batch(toy_dataset, cfg, n=3)
+    pre, _ = make_neon_pre_post_processors(cfg, stats)
+    b = pre(dict(batch))
+    live = NeonPolicy(cfg)
+    tok_live, _ = live.backbone(live._inputs(b, live=False)[0], b["task"])
+    tok_cache, _ = pooled.lookup(b["index"], b["task"], cfg.observation_delta_indices)
+    full, _ = FeatureCache(cache).lookup(b["index"], b["task"], cfg.observation_delta_indices)
+    assert tok_cache.shape[1] - 1 == (full.shape[1] - 1) // 4  # 2x2 pooling: a quarter of the image tokens
+    torch.testing.assert_close(tok_cache, tok_live, rtol=2e-3, atol=2e-3)

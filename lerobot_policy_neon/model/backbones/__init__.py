@@ -50,7 +50,12 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
         if cfg.backbone == "tiny:torchvision":
             # A random ResNet18 keeps signal through depth (random MobileNetV2 features vanish).
             return TorchvisionBackbone(
-                "resnet18", "tiny:bert", pretrained=False, name=cfg.backbone, saved_processor=saved_processor
+                "resnet18",
+                "tiny:bert",
+                pretrained=False,
+                name=cfg.backbone,
+                saved_processor=saved_processor,
+                token_pool=cfg.token_pool,
             )
         arch = cfg.backbone.removeprefix("torchvision:")
         return TorchvisionBackbone(
@@ -59,6 +64,7 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
             pretrained=cfg.pretrained_backbone_weights,
             name=cfg.backbone,
             saved_processor=saved_processor,
+            token_pool=cfg.token_pool,
         )
     if family == "qwen2_5_vl":
         from .qwen2_5_vl import QwenVideoBackbone

@@ -45,6 +45,7 @@ class TorchvisionBackbone(Backbone):
         text_revision: str | None = None,
         name: str | None = None,
         saved_processor: str | None = None,
+        token_pool: int = 1,
     ):
         super().__init__()
         if arch not in ARCHS:
@@ -55,6 +56,7 @@ class TorchvisionBackbone(Backbone):
         model = getattr(torchvision.models, ctor)(weights=weights if pretrained else None)
         self.arch, self.pretrained, self.name = arch, pretrained, name or f"torchvision:{arch}"
         self.trunk = trunk(model)
+        self.token_pool = token_pool  # average-pool the feature map k x k: k^2 fewer tokens per frame
         self.text = SentenceEncoder(text_encoder, revision=text_revision, saved_tokenizer=saved_processor)
         self.c_img, self.c_text = channels, self.text.hidden_size
         self.hidden_size = channels + POS_DIM + self.c_text
@@ -75,6 +77,7 @@ class TorchvisionBackbone(Backbone):
             "weights": "IMAGENET1K_V1" if self.pretrained else "random",
             "text_encoder": self.text.name,
             "text_revision": self.text.revision,
+            "token_pool": self.token_pool,
         }
 
     def encode_frames(self, frames: Tensor) -> Tensor:
@@ -82,6 +85,8 @@ class TorchvisionBackbone(Backbone):
         b, v, c, h, w = frames.shape
         x = (frames.reshape(b * v, c, h, w).to(self.mean.dtype) - self.mean) / self.std
         feat = self.trunk(x)
+        if self.token_pool > 1:
+            feat = torch.nn.functional.avg_pool2d(feat, self.token_pool, ceil_mode=True)
         return feat.flatten(2).transpose(1, 2).reshape(b, v, -1, self.c_img)
 
     def embed_text(self, text: list[str]) -> Tensor:
