@@ -18,8 +18,13 @@ from pathlib import Path
 
 REPO = "neon/sim_reach"
 TASK = "reach"
-IMAGE = 128
-BACKBONE = "torchvision:mobilenet_v2"
+PRESET = Path(__file__).resolve().parents[1] / "configs" / "cpu_demo.json"  # the CPU preset the demo trains
+
+
+def _preset() -> dict:
+    if not PRESET.is_file():
+        raise FileNotFoundError(f"{PRESET} not found: run the demo from a source checkout (`make demo`)")
+    return json.loads(PRESET.read_text())
 
 
 def _cli(name: str, args: list[str]) -> None:
@@ -28,19 +33,22 @@ def _cli(name: str, args: list[str]) -> None:
     subprocess.run(cmd, check=True)
 
 
-def _untrained_checkpoint(cache: Path, dataset_root: Path, out: Path) -> Path:
+def _policy_config(preset: dict, **overrides):
+    from .configuration_neon import NeonConfig
+
+    return NeonConfig(**{**{k: v for k, v in preset["policy"].items() if k != "type"}, **overrides})
+
+
+def _untrained_checkpoint(preset: dict, cache: Path, dataset_root: Path, out: Path) -> Path:
     """The same policy config with a freshly initialised decoder: the baseline the demo must beat."""
     from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
-    from .configuration_neon import NeonConfig
     from .data.feature_cache import fill_features
     from .modeling_neon import NeonPolicy
     from .processor_neon import make_neon_pre_post_processors
 
     meta = LeRobotDatasetMetadata(REPO, root=dataset_root)
-    cfg = NeonConfig(
-        backbone=BACKBONE, image_size=IMAGE, device="cpu", feature_cache=str(cache), push_to_hub=False
-    )
+    cfg = _policy_config(preset, feature_cache=str(cache))
     fill_features(cfg, meta)
     policy = NeonPolicy(cfg, dataset_meta=meta)
     pre, post = make_neon_pre_post_processors(cfg, meta.stats)
@@ -49,14 +57,14 @@ def _untrained_checkpoint(cache: Path, dataset_root: Path, out: Path) -> Path:
     return out
 
 
-def _eval(ckpt: Path, out: Path, n_episodes: int, seed: int) -> dict:
+def _eval(ckpt: Path, out: Path, n_episodes: int, seed: int, image_size: int) -> dict:
     _cli(
         "lerobot-eval",
         [
             f"--policy.path={ckpt}",
             "--env.type=neon_g1",
             f"--env.task={TASK}",
-            f"--env.image_size={IMAGE}",
+            f"--env.image_size={image_size}",
             f"--eval.n_episodes={n_episodes}",
             "--eval.batch_size=10",
             f"--output_dir={out}",
@@ -74,54 +82,49 @@ def run_demo(
     episodes: int = 150,
     eval_episodes: int = 50,
 ) -> int:
-    from .configuration_neon import NeonConfig
     from .data.feature_cache import build_feature_cache
     from .sim.record import record_expert
 
     t_start = time.perf_counter()
-    steps = steps or 2000
+    preset = _preset()
+    image = preset["policy"]["image_size"]
+    steps = steps or preset["steps"]
     work = Path(out)
     data, cache, train, evals = work / "sim_reach", work / "cache", work / "train", work / "eval"
     for p in (data, cache, train, evals):
         shutil.rmtree(p, ignore_errors=True)
 
     print(f"[1/4] recording {episodes} expert episodes of '{TASK}' in the G1 sim", flush=True)
-    counts = record_expert(data, TASK, episodes, image_size=IMAGE, seed=1000, repo_id=REPO)
+    counts = record_expert(data, TASK, episodes, image_size=image, seed=1000, repo_id=REPO)
     print(counts, flush=True)
 
-    print("[2/4] caching the frozen backbone's features (MobileNetV2 + MiniLM)", flush=True)
-    build_feature_cache(NeonConfig(backbone=BACKBONE, image_size=IMAGE, device="cpu"), REPO, data, cache)
+    print(f"[2/4] caching the frozen backbone's features ({preset['policy']['backbone']})", flush=True)
+    build_feature_cache(_policy_config(preset), REPO, data, cache)
 
-    print(f"[3/4] training the decoder from the cache with lerobot-train ({steps} steps)", flush=True)
+    print(
+        f"[3/4] training the decoder from the cache: lerobot-train --config_path={PRESET.name} ({steps} steps)",
+        flush=True,
+    )
     _cli(
         "lerobot-train",
         [
-            "--policy.type=neon",
-            f"--policy.backbone={BACKBONE}",
-            f"--policy.image_size={IMAGE}",
+            f"--config_path={PRESET}",
             f"--policy.feature_cache={cache}",
-            "--policy.push_to_hub=false",
-            "--policy.device=cpu",
-            "--policy.scheduler_warmup_steps=100",
-            f"--policy.scheduler_decay_steps={steps}",
             f"--dataset.repo_id={REPO}",
             f"--dataset.root={cache / 'dataset'}",
             f"--steps={steps}",
-            "--batch_size=16",
-            "--num_workers=1",
-            "--log_freq=200",
             f"--save_freq={steps}",
+            f"--policy.scheduler_decay_steps={steps}",
             f"--output_dir={train}",
-            "--wandb.enable=false",
             *(extra or []),
         ],
     )
     ckpt = train / "checkpoints" / "last" / "pretrained_model"
 
     print(f"[4/4] evaluating in the sim with lerobot-eval ({eval_episodes} held-out seeds each)", flush=True)
-    trained = _eval(ckpt, evals / "trained", eval_episodes, seed=5000)
-    untrained_ckpt = _untrained_checkpoint(cache, data, work / "untrained")
-    untrained = _eval(untrained_ckpt, evals / "untrained", eval_episodes, seed=5000)
+    trained = _eval(ckpt, evals / "trained", eval_episodes, seed=5000, image_size=image)
+    untrained_ckpt = _untrained_checkpoint(preset, cache, data, work / "untrained")
+    untrained = _eval(untrained_ckpt, evals / "untrained", eval_episodes, seed=5000, image_size=image)
     report = {
         "task": TASK,
         "eval_episodes": eval_episodes,
