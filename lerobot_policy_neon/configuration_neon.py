@@ -8,11 +8,12 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.configs.types import FeatureType
 from lerobot.optim import AdamWConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+from lerobot.policies.rtc.configuration_rtc import RTCConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from .g1.embodiment import CONTROL_MODES
 
-HEAD_TYPES = ("golf",)
+HEAD_TYPES = ("golf", "flow")
 CONDITIONING = ("xattn", "pool")
 BACKBONE_FAMILIES = ("torchvision", "qwen2_5_vl")
 BACKBONE_DTYPES = ("float32", "bfloat16", "float16")
@@ -62,7 +63,7 @@ class NeonConfig(PreTrainedConfig):
     chunk_size: int = 16
     n_action_steps: int = 16
 
-    # Decoder ("Parameter Golf v2" head).
+    # Decoder: "golf" (the "Parameter Golf v2" regression head) or "flow" (flow-matching DiT head).
     head_type: str = "golf"
     conditioning: str = "xattn"  # xattn: chunk queries cross-attend to tokens; pool: attention pooling
     hidden_dim: int = 512
@@ -72,6 +73,13 @@ class NeonConfig(PreTrainedConfig):
     n_xattn_layers: int = 1
     softcap: float = 5.0  # c in c * tanh(x / c) on the (normalised) action output; 0 disables
     dropout: float = 0.0
+    # Flow head: DiT layers, Euler steps at inference, Beta(a, b) training times, fixed sampling seed.
+    flow_layers: int = 2
+    flow_steps: int = 4
+    flow_time_beta: tuple[float, float] = (1.5, 1.0)
+    noise_seed: int | None = None  # None: fresh noise per chunk; an int: the same noise every chunk
+    # Real-time chunking (LeRobot's RTCConfig; `lerobot-rollout --inference.type=rtc` sets it).
+    rtc_config: RTCConfig | None = None
 
     # Train from a frozen-backbone feature cache (`neon cache-features`); live frames at inference.
     feature_cache: str | None = None
@@ -124,6 +132,8 @@ class NeonConfig(PreTrainedConfig):
             "n_heads",
             "n_xattn_layers",
             "token_pool",
+            "flow_layers",
+            "flow_steps",
         ):
             _positive(name, getattr(self, name))
         if self.n_action_steps > self.chunk_size:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.utils.constants import ACTION, OBS_STATE
 from lerobot.utils.device_utils import resolve_safetensors_device
 from torch import Tensor, nn
@@ -14,6 +15,8 @@ from torch import Tensor, nn
 from .configuration_neon import NeonConfig
 from .model.backbones import build_backbone, has_pretrained_source
 from .model.backbones.base import resize_frames
+from .model.flow import FlowHead
+from .model.frame_window import FrameWindow
 from .model.golf import GolfHead
 from .model.layers import MLPEncoder
 
@@ -43,28 +46,27 @@ class NeonPolicy(PreTrainedPolicy):
         self.token_proj = nn.Sequential(nn.Linear(hidden, d), nn.RMSNorm(d))
         self.state_dim = config.input_features[OBS_STATE].shape[-1]
         self.proprio = MLPEncoder(self.state_dim, d)
-        self.head = GolfHead(
-            d,
-            config.chunk_size,
-            config.action_dim,
-            conditioning=config.conditioning,
-            n_blocks=config.n_blocks,
-            mlp_ratio=config.mlp_ratio,
-            n_heads=config.n_heads,
-            n_xattn_layers=config.n_xattn_layers,
-            cap=config.softcap,
-            dropout=config.dropout,
-        )
+        self.head = _build_head(config)
+        self.init_rtc_processor()
         self.reset()
 
     # ----------------------------------------------------------------- LeRobot policy API
+    def supports_rtc(self) -> bool:
+        """Flow head: LeRobot's RTC guidance; golf head: prefix blending (see model/rtc.py)."""
+        return True
+
+    def init_rtc_processor(self) -> None:
+        """(Re)build the RTC processor from `config.rtc_config`; lerobot-rollout calls this."""
+        cfg = self.config.rtc_config
+        self.rtc_processor = RTCProcessor(cfg) if cfg is not None else None
+        self.head.rtc_processor = self.rtc_processor
+
     def get_optim_params(self) -> list[nn.Parameter]:
         return [p for p in self.parameters() if p.requires_grad]
 
     def reset(self) -> None:
         self._action_queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
-        span = (self.config.n_obs_frames - 1) * self.config.frame_stride + 1
-        self._frames: deque[Tensor] = deque(maxlen=span)
+        self._frames = FrameWindow(self.config.n_obs_frames, self.config.frame_stride)
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         if self.cache is not None and not any(k in batch for k in self.config.cameras):
@@ -92,20 +94,46 @@ class NeonPolicy(PreTrainedPolicy):
         return loss, {"mse": per_sample.detach().mean().item()}
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
-        """(B, chunk_size, action_dim) in normalised action space (the postprocessor unnormalises)."""
+    def predict_action_chunk(
+        self,
+        batch: dict[str, Tensor],
+        noise: Tensor | None = None,
+        inference_delay: int | None = None,
+        prev_chunk_left_over: Tensor | None = None,
+        execution_horizon: int | None = None,
+        **kwargs,
+    ) -> Tensor:
+        """(B, chunk_size, action_dim) in normalised action space (the postprocessor unnormalises).
+
+        With `prev_chunk_left_over` (the previous chunk's unexecuted steps, normalised) and
+        `inference_delay` (steps that execute while this call runs), the new chunk continues the
+        old one: real-time chunking."""
         frames, state, text = self._inputs(batch, live=self._is_live(batch))
         memory, mask = self._memory(frames, text)
-        return self.head.sample(memory, mask, self.proprio(state))
+        return self._sample(
+            memory,
+            mask,
+            state,
+            noise=noise,
+            inference_delay=inference_delay,
+            prev_chunk_left_over=prev_chunk_left_over,
+            execution_horizon=execution_horizon,
+        )
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         frames, state, text = self._inputs(batch, live=True)  # every call feeds the frame history
         if not self._action_queue:
             memory, mask = self._memory(frames, text)
-            chunk = self.head.sample(memory, mask, self.proprio(state))[:, : self.config.n_action_steps]
+            chunk = self._sample(memory, mask, state)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
+
+    def _sample(self, memory: Tensor, mask: Tensor, state: Tensor, **kwargs) -> Tensor:
+        seed = self.config.noise_seed
+        if seed is not None and kwargs.get("noise") is None:
+            kwargs["generator"] = torch.Generator(memory.device).manual_seed(seed)
+        return self.head.sample(memory, mask, self.proprio(state), **kwargs)
 
     # ----------------------------------------------------------------- inputs
     def _is_live(self, batch: dict[str, Tensor]) -> bool:
@@ -121,7 +149,7 @@ class NeonPolicy(PreTrainedPolicy):
         state, text = self._state_and_text(batch)
         frames = [resize_frames(batch[k], cfg.image_size) for k in cfg.cameras]
         if live:
-            frames = self._window(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
+            frames = self._frames.push(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
         else:
             frames = torch.stack([f if f.ndim == 5 else f[:, None] for f in frames], dim=2)
         return frames, state, text
@@ -149,16 +177,6 @@ class NeonPolicy(PreTrainedPolicy):
         if len(text) != state.shape[0]:
             raise ValueError(f"batch[{TASK!r}] has {len(text)} instructions for a batch of {state.shape[0]}")
         return state, list(text)
-
-    def _window(self, frame: Tensor) -> Tensor:
-        """Push a live frame; return the last n_obs_frames frames every frame_stride (oldest first).
-        At an episode start the first frame is repeated, as LeRobot's loader pads windows."""
-        if not self._frames:
-            self._frames.extend([frame] * self._frames.maxlen)
-        else:
-            self._frames.append(frame)
-        picked = list(self._frames)[:: -self.config.frame_stride][::-1]
-        return torch.stack(picked, dim=1)
 
     def _memory(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
         if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
@@ -242,6 +260,34 @@ class NeonPolicy(PreTrainedPolicy):
 
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+
+def _build_head(config: NeonConfig) -> nn.Module:
+    d = config.hidden_dim
+    if config.head_type == "flow":
+        return FlowHead(
+            d,
+            config.chunk_size,
+            config.action_dim,
+            n_layers=config.flow_layers,
+            n_heads=config.n_heads,
+            mlp_ratio=config.mlp_ratio,
+            dropout=config.dropout,
+            num_steps=config.flow_steps,
+            time_beta=tuple(config.flow_time_beta),
+        )
+    return GolfHead(
+        d,
+        config.chunk_size,
+        config.action_dim,
+        conditioning=config.conditioning,
+        n_blocks=config.n_blocks,
+        mlp_ratio=config.mlp_ratio,
+        n_heads=config.n_heads,
+        n_xattn_layers=config.n_xattn_layers,
+        cap=config.softcap,
+        dropout=config.dropout,
+    )
 
 
 def _saved_processor_dir(config: NeonConfig) -> str | None:

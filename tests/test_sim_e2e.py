@@ -29,8 +29,12 @@ def test_recorded_dataset_has_unitree_g1_keys(reach_dataset):
     assert isinstance(ds[0]["task"], str) and "hand" in ds[0]["task"]
 
 
-def test_lerobot_eval_runs_a_neon_checkpoint_in_the_sim(reach_dataset, tmp_path):
-    run_cli("lerobot-train", tiny_train_args(reach_dataset, "neon/sim_reach", tmp_path / "train"))
+@pytest.mark.parametrize("head", ["golf", "flow"])
+def test_lerobot_eval_runs_a_neon_checkpoint_in_the_sim(reach_dataset, tmp_path, head):
+    run_cli(
+        "lerobot-train",
+        tiny_train_args(reach_dataset, "neon/sim_reach", tmp_path / "train", f"--policy.head_type={head}"),
+    )
     ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
     out = tmp_path / "eval"
     run_cli(
@@ -46,6 +50,7 @@ def test_lerobot_eval_runs_a_neon_checkpoint_in_the_sim(reach_dataset, tmp_path)
             "--policy.device=cpu",
         ],
     )
+    assert json.loads((ckpt / "config.json").read_text())["head_type"] == head
     info = json.loads((out / "eval_info.json").read_text())
     assert info["overall"]["n_episodes"] == 2 and 0.0 <= info["overall"]["pc_success"] <= 100.0
     videos = list((out / "videos").rglob("*.mp4"))

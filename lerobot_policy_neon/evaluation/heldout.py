@@ -7,10 +7,12 @@ from __future__ import annotations
 
 import statistics
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from tqdm import tqdm
 
 from ..configuration_neon import NeonConfig
 from ..data.feature_cache import FeatureCache, fill_features
@@ -18,8 +20,19 @@ from ..modeling_neon import NeonPolicy
 from ..processor_neon import make_neon_pre_post_processors
 
 
-def train_and_score(cache: Path, steps: int, batch: int, **overrides) -> dict:
-    """Train the decoder from a cache on the first 80% of episodes; score the held-out 20%."""
+@dataclass
+class Trained:
+    policy: NeonPolicy
+    pre: object
+    post: object
+    train_s: float
+    train: LeRobotDataset
+    heldout: LeRobotDataset | None  # the episodes not trained on
+
+
+def train_from_cache(cache: Path, steps: int, batch: int, holdout: float = 0.0, **overrides) -> Trained:
+    """Neon's recipe (AdamW, clipping, warmup + cosine) on the cache's dataset, in process.
+    `holdout` keeps that fraction of the episodes (the last ones) out of training."""
     ident = FeatureCache(cache).identity
     meta = LeRobotDataset(ident["dataset"]["repo_id"], root=cache / "dataset").meta
     cfg = NeonConfig(
@@ -34,21 +47,26 @@ def train_and_score(cache: Path, steps: int, batch: int, **overrides) -> dict:
     torch.manual_seed(0)
     policy = NeonPolicy(cfg, dataset_meta=meta)
     n_eps = meta.total_episodes
-    split = int(0.8 * n_eps)
+    split = n_eps - int(round(holdout * n_eps)) if holdout else n_eps
     delta = {"action": [i / meta.fps for i in range(cfg.chunk_size)]}
-    train = LeRobotDataset(
-        meta.repo_id, root=cache / "dataset", episodes=list(range(split)), delta_timestamps=delta
-    )
-    test = LeRobotDataset(
-        meta.repo_id, root=cache / "dataset", episodes=list(range(split, n_eps)), delta_timestamps=delta
-    )
-    pre, _ = make_neon_pre_post_processors(cfg, meta.stats)
+
+    def subset(episodes):
+        return LeRobotDataset(
+            meta.repo_id,
+            root=cache / "dataset",
+            episodes=episodes,
+            delta_timestamps=delta,
+            video_backend="pyav",
+        )
+
+    train = subset(list(range(split)))
+    pre, post = make_neon_pre_post_processors(cfg, meta.stats)
     opt = cfg.get_optimizer_preset().build(policy.get_optim_params())
     sched = cfg.get_scheduler_preset().build(opt, steps)
     loader = torch.utils.data.DataLoader(train, batch_size=batch, shuffle=True, drop_last=True)
     it, t0 = iter(loader), time.perf_counter()
     policy.train()
-    for _ in range(steps):
+    for _ in tqdm(range(steps), desc=f"train {cfg.head_type}", leave=False):
         try:
             b = next(it)
         except StopIteration:
@@ -62,22 +80,39 @@ def train_and_score(cache: Path, steps: int, batch: int, **overrides) -> dict:
         sched.step()
     train_s = time.perf_counter() - t0
     policy.eval()
-    losses = []
+    heldout = subset(list(range(split, n_eps))) if split < n_eps else None
+    return Trained(policy, pre, post, train_s, train, heldout)
+
+
+@torch.no_grad()
+def decoder_latency_ms(trained: Trained, runs: int = 30) -> float:
+    """Median time of one chunk from cached backbone features (batch 1): the decoder's own cost."""
+    policy, pre = trained.policy, trained.pre
+    b = pre(next(iter(torch.utils.data.DataLoader(trained.train, batch_size=1))))
+    tokens, mask = policy.cache.lookup(b["index"], b["task"], policy.config.observation_delta_indices)
+    memory, state = policy.token_proj(tokens), b["observation.state"]
+    state = state[:, -1] if state.ndim == 3 else state
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        policy._sample(memory, mask, state)
+        times.append(time.perf_counter() - t)
+    return 1e3 * statistics.median(times)
+
+
+def train_and_score(cache: Path, steps: int, batch: int, **overrides) -> dict:
+    """Train the decoder from a cache on the first 80% of episodes; score the held-out 20%."""
+    trained = train_from_cache(cache, steps, batch, holdout=0.2, **overrides)
     with torch.no_grad():
-        for b in torch.utils.data.DataLoader(test, batch_size=64):
-            losses.append(policy(pre(b), reduction="none")[0])
-        tokens, mask = policy.cache.lookup(b["index"][:1], b["task"][:1], cfg.observation_delta_indices)
-        memory, cond = policy.token_proj(tokens), policy.proprio(pre(b)["observation.state"][:1])
-        times = []
-        for _ in range(30):
-            t = time.perf_counter()
-            policy.head.sample(memory, mask, cond)
-            times.append(time.perf_counter() - t)
+        losses = [
+            trained.policy(trained.pre(b), reduction="none")[0]
+            for b in torch.utils.data.DataLoader(trained.heldout, batch_size=64)
+        ]
     return {
         **overrides,
         "heldout_mse": torch.cat(losses).mean().item(),
-        "trainable_params": policy.trainable_parameters(),
-        "train_s": round(train_s, 1),
-        "steps_per_s": round(steps / train_s, 2),
-        "decoder_ms_p50_b1": round(1e3 * statistics.median(times), 2),
+        "trainable_params": trained.policy.trainable_parameters(),
+        "train_s": round(trained.train_s, 1),
+        "steps_per_s": round(steps / trained.train_s, 2),
+        "decoder_ms_p50_b1": round(decoder_latency_ms(trained), 2),
     }

@@ -16,6 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from .layers import CrossAttention, GolfMLP, softcap
+from .rtc import blend_prefix
 
 
 class GolfHead(nn.Module):
@@ -54,6 +55,7 @@ class GolfHead(nn.Module):
         self.norm_out = nn.RMSNorm(dim)
         out_dim = action_dim if conditioning == "xattn" else chunk_size * action_dim
         self.out = nn.Linear(dim, out_dim)
+        self.rtc_processor = None  # LeRobot RTCProcessor set by the policy: its schedule shapes the blend
 
     def forward(self, memory: Tensor, memory_mask: Tensor, cond: Tensor) -> Tensor:
         """memory (B, N, dim) + mask (B, N); cond (B, dim) (proprio etc.) -> (B, chunk, action_dim)."""
@@ -81,5 +83,24 @@ class GolfHead(nn.Module):
         valid = torch.ones_like(err) if pad_mask is None else (~pad_mask).to(err.dtype)
         return (err * valid).sum(-1) / valid.sum(-1).clamp_min(1.0)
 
-    def sample(self, memory: Tensor, memory_mask: Tensor, cond: Tensor) -> Tensor:
-        return self.forward(memory, memory_mask, cond)
+    def sample(
+        self,
+        memory: Tensor,
+        memory_mask: Tensor,
+        cond: Tensor,
+        *,
+        inference_delay: int | None = None,
+        prev_chunk_left_over: Tensor | None = None,
+        execution_horizon: int | None = None,
+        **_: object,
+    ) -> Tensor:
+        """The regression chunk; with a left-over prefix (real-time chunking), its deterministic
+        equivalent: the first `inference_delay` steps are the prefix and the next ones blend from the
+        prefix into the new chunk with RTC's prefix weights, reaching the new chunk at
+        `execution_horizon`."""
+        chunk = self.forward(memory, memory_mask, cond)
+        if prev_chunk_left_over is None:
+            return chunk
+        return blend_prefix(
+            chunk, prev_chunk_left_over, inference_delay or 0, execution_horizon, self.rtc_processor
+        )
