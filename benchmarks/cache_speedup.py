@@ -78,9 +78,9 @@ def qwen_video_tokens_per_window(image_size: int, n_frames: int = 4) -> int:
     """Video tokens a Qwen2.5-VL window yields for one camera: the tiny twin's processor has the
     real one's geometry (14 px patches, 2x2 merge, 2-frame temporal patches), so the count is the
     3B/7B count. The instruction adds its own tokens (about ten for a short command)."""
-    from lerobot_policy_neon.model.backbones.qwen2_5_vl import tiny_processor
+    from lerobot_policy_neon.model.backbones.qwen2_5_vl import QwenVideoBackbone
 
-    proc = tiny_processor()
+    proc = QwenVideoBackbone.tiny_processor()
     px = image_size * image_size
     out = proc(
         text=["<|vision_start|><|video_pad|><|vision_end|>"],

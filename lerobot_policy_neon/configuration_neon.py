@@ -15,7 +15,9 @@ from .g1.embodiment import CONTROL_MODES
 
 HEAD_TYPES = ("golf", "flow")
 CONDITIONING = ("xattn", "pool")
-BACKBONE_FAMILIES = ("torchvision", "qwen2_5_vl")
+BACKBONE_FAMILIES = ("torchvision", "qwen2_5_vl", "qwen3_vl", "qwen2_5_omni", "smolvlm")
+QUANTIZATION = ("4bit", "8bit")
+ATTENTION = ("eager", "sdpa", "flash_attention_2")
 BACKBONE_DTYPES = ("float32", "bfloat16", "float16")
 
 
@@ -50,11 +52,17 @@ class NeonConfig(PreTrainedConfig):
     select_layer: int | None = None  # decoder layer whose hidden states are used; None = family default
     freeze_backbone: bool = True
     backbone_dtype: str = "float32"
+    # Loading a big checkpoint (transformers families): accelerate device map ("auto", "cuda:0"),
+    # bitsandbytes quantisation ("4bit" / "8bit"), attention kernel ("sdpa", "flash_attention_2").
+    backbone_device_map: str | None = None
+    backbone_quantization: str | None = None
+    backbone_attn_implementation: str | None = None
 
     # Temporal window: frames t - (n_obs_frames - 1) * frame_stride ... t, every `frame_stride`.
     n_obs_frames: int = 4
     frame_stride: int = 1
     image_size: int = 224  # frames are resized to image_size x image_size before the backbone
+    video_fps: float = 10.0  # frame rate of the window as fed (dataset fps / frame_stride): video timestamps
     token_pool: int = 1  # CNN family: average-pool the feature map k x k (k^2 fewer tokens per frame)
     camera_keys: list[str] | None = None  # None: every visual input feature
 
@@ -118,6 +126,12 @@ class NeonConfig(PreTrainedConfig):
         _choice("head_type", self.head_type, HEAD_TYPES)
         _choice("conditioning", self.conditioning, CONDITIONING)
         _choice("backbone_dtype", self.backbone_dtype, BACKBONE_DTYPES)
+        if self.backbone_quantization is not None:
+            _choice("backbone_quantization", self.backbone_quantization, QUANTIZATION)
+        if self.backbone_attn_implementation is not None:
+            _choice("backbone_attn_implementation", self.backbone_attn_implementation, ATTENTION)
+        if self.video_fps <= 0:
+            raise ValueError(f"NeonConfig.video_fps={self.video_fps} must be > 0")
         if self.backbone_family is not None:
             _choice("backbone_family", self.backbone_family, BACKBONE_FAMILIES)
         for name in (

@@ -21,6 +21,7 @@ from .model.golf import GolfHead
 from .model.layers import MLPEncoder
 
 TASK = "task"
+OBS_AUDIO = "observation.audio"
 SAVED_PROCESSOR_DIR = "backbone_processor"  # a tokenizer/processor built in code, saved with the checkpoint
 
 
@@ -84,7 +85,7 @@ class NeonPolicy(PreTrainedPolicy):
             memory, mask = self.token_proj(tokens.to(device)), mask.to(device)
         else:
             frames, state, text = self._inputs(batch, live=False)
-            memory, mask = self._memory(frames, text)
+            memory, mask = self._memory(frames, text, self._audio(batch))
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
         per_sample = self.head.loss(
@@ -109,7 +110,7 @@ class NeonPolicy(PreTrainedPolicy):
         `inference_delay` (steps that execute while this call runs), the new chunk continues the
         old one: real-time chunking."""
         frames, state, text = self._inputs(batch, live=self._is_live(batch))
-        memory, mask = self._memory(frames, text)
+        memory, mask = self._memory(frames, text, self._audio(batch))
         return self._sample(
             memory,
             mask,
@@ -124,7 +125,7 @@ class NeonPolicy(PreTrainedPolicy):
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         frames, state, text = self._inputs(batch, live=True)  # every call feeds the frame history
         if not self._action_queue:
-            memory, mask = self._memory(frames, text)
+            memory, mask = self._memory(frames, text, self._audio(batch))
             chunk = self._sample(memory, mask, state)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
@@ -178,11 +179,16 @@ class NeonPolicy(PreTrainedPolicy):
             raise ValueError(f"batch[{TASK!r}] has {len(text)} instructions for a batch of {state.shape[0]}")
         return state, list(text)
 
-    def _memory(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+    def _audio(self, batch: dict[str, Tensor]) -> Tensor | None:
+        """The 16 kHz mono window (B, samples) when the policy hears; absent audio is no error."""
+        audio = batch.get(OBS_AUDIO) if self.config.use_audio else None
+        return audio[:, -1] if audio is not None and audio.ndim == 3 else audio
+
+    def _memory(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
             self.backbone = build_backbone(self.config, _saved_processor_dir(self.config))
             self.backbone.to(self.token_proj[0].weight.device)
-        tokens, mask = self.backbone(frames, text)
+        tokens, mask = self.backbone(frames, text, audio)
         return self.token_proj(tokens.float()), mask
 
     # ----------------------------------------------------------------- checkpoints

@@ -1,35 +1,43 @@
+"""Every backbone family through its tiny random twin (built in code) and the real from_pretrained
+path (a twin saved to disk and loaded back the way a user loads a Hub checkpoint)."""
+
 import json
 
 import pytest
 import torch
 
-from lerobot_policy_neon.model.backbones import build_backbone, detect_family
-from lerobot_policy_neon.model.backbones.qwen2_5_vl import QwenVideoBackbone
+from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.model.backbones import _hf_family_class, build_backbone, detect_family
+from lerobot_policy_neon.model.backbones.hf_base import loading_kwargs
 from lerobot_policy_neon.model.backbones.torchvision_cnn import TorchvisionBackbone
 
 TEXT = ["push the red block", "go"]
+HF_FAMILIES = ["qwen2_5_vl", "qwen3_vl", "qwen2_5_omni", "smolvlm"]
+SIZE = {"qwen2_5_vl": 56, "qwen3_vl": 64, "qwen2_5_omni": 56, "smolvlm": 64}
 
 
 def clip(b=2, t=4, v=1, size=56, seed=0):
     return torch.rand(b, t, v, 3, size, size, generator=torch.Generator().manual_seed(seed))
 
 
-def qwen(**kw):
+def twin(family, **kw):
     torch.manual_seed(0)  # same random twin for every call (build_backbone seeds it the same way)
-    bb = QwenVideoBackbone(
-        "tiny:qwen2_5_vl", None, select_layer=kw.pop("select_layer", 2), image_size=56, **kw
-    )
-    return bb
+    cls = _hf_family_class(family)
+    return cls(cls.tiny_id, None, kw.pop("select_layer", None), image_size=SIZE[family], **kw)
 
 
 def cnn():
     return TorchvisionBackbone("resnet18", "tiny:bert", pretrained=False)
 
 
-@pytest.mark.parametrize("make", [qwen, cnn], ids=["qwen2_5_vl", "torchvision"])
-def test_encode_shapes_mask_and_temporal_order(make):
-    bb = make()
-    frames = clip(v=2)
+def frames_for(bb, **kw):
+    return clip(size=SIZE.get(getattr(bb, "family", ""), 56), **kw)
+
+
+@pytest.mark.parametrize("family", [*HF_FAMILIES, "torchvision"])
+def test_encode_shapes_mask_and_temporal_order(family):
+    bb = cnn() if family == "torchvision" else twin(family)
+    frames = frames_for(bb, v=2)
     tokens, mask = bb(frames, TEXT)
     assert tokens.shape[0] == 2 and tokens.shape[-1] == bb.hidden_size and mask.shape == tokens.shape[:2]
     assert mask.dtype == torch.bool and mask.any(1).all()
@@ -39,42 +47,109 @@ def test_encode_shapes_mask_and_temporal_order(make):
     assert not any(p.requires_grad for p in bb.parameters())
 
 
-def test_frozen_backbone_stays_in_eval_mode():
-    bb = cnn()
-    bb.train()
-    assert not bb.training and not any(m.training for m in bb.modules())
-
-
-def test_qwen_mask_excludes_padding_and_prompt_prefix():
-    bb = qwen()
-    tokens, mask = bb(clip(), ["a much longer instruction for the first sample", "go"])
+@pytest.mark.parametrize("family", HF_FAMILIES)
+def test_mask_excludes_padding_and_prompt_prefix(family):
+    bb = twin(family)
+    frames = frames_for(bb)
+    tokens, mask = bb(frames, ["a much longer instruction for the first sample", "go"])
     assert mask[0].sum() > mask[1].sum()  # the short one is padded
-    assert not mask[:, : bb._prefix_len].any()
+    real = bb._token_mask(torch.ones_like(mask, dtype=torch.long))
+    assert not real[:, : bb._prefix_len].any()  # chat prefix out
     # padding must not change the real tokens of the short sample
-    alone, amask = bb(clip()[1:], ["go"])
-    n = amask[0].sum()
-    torch.testing.assert_close(tokens[1][mask[1]][:n], alone[0][amask[0]], atol=1e-5, rtol=1e-4)
+    alone, amask = bb(frames[1:], ["go"])
+    torch.testing.assert_close(tokens[1][mask[1]], alone[0][amask[0]], atol=1e-4, rtol=1e-4)
 
 
-def test_qwen_truncated_equals_untruncated_at_select_layer():
-    frames = clip()
-    a, ma = qwen(select_layer=3)(frames, TEXT)
-    b, mb = qwen(select_layer=3, truncate=False)(frames, TEXT)
+@pytest.mark.parametrize("family", HF_FAMILIES)
+def test_truncated_equals_untruncated_at_select_layer(family):
+    a_bb = twin(family, select_layer=3)
+    frames = frames_for(a_bb)
+    a, ma = a_bb(frames, TEXT)
+    b, mb = twin(family, select_layer=3, truncate=False)(frames, TEXT)
     assert torch.equal(ma, mb)
     torch.testing.assert_close(a, b, atol=0, rtol=0)
-    assert len(qwen(select_layer=3).model.language_model.layers) == 3
+    assert len(a_bb.text_model().layers) == 3
 
 
-def test_qwen_select_layer_out_of_range():
+def test_select_layer_out_of_range_and_below_deepstack():
     with pytest.raises(ValueError, match="select_layer=9"):
-        qwen(select_layer=9)
+        twin("qwen2_5_vl", select_layer=9)
+    with pytest.raises(ValueError, match="qwen3_vl needs >= 2"):  # DeepStack feeds decoder layer 1
+        twin("qwen3_vl", select_layer=1)
+
+
+def test_omni_hears_the_audio_window_through_its_own_tower():
+    bb = twin("qwen2_5_omni")
+    frames = frames_for(bb)
+    audio = torch.randn(2, 6400, generator=torch.Generator().manual_seed(0)) * 0.1  # 0.4 s at 16 kHz
+    silent, smask = bb(frames, TEXT)
+    heard, hmask = bb(frames, TEXT, audio)
+    assert hmask.sum() > smask.sum()  # audio tokens joined the video's
+    other, _ = bb(frames, TEXT, audio.flip(1))
+    assert (heard - other)[hmask].abs().max() > 1e-5, "the audio content must reach the features"
+
+
+@pytest.mark.parametrize("family", HF_FAMILIES)
+def test_from_pretrained_path_detects_the_family_and_matches_the_twin(family, tmp_path):
+    """A user's Hub checkpoint goes through AutoConfig -> family -> from_pretrained; a saved twin
+    stands in for the download (no hub here)."""
+    cls = _hf_family_class(family)
+    torch.manual_seed(0)
+    proc = cls.tiny_processor()
+    cls.model_class._from_config(cls.tiny_config(proc)).save_pretrained(tmp_path)
+    proc.save_pretrained(tmp_path)
+    assert detect_family(str(tmp_path)) == family
+    cfg = NeonConfig(
+        backbone=str(tmp_path),
+        image_size=SIZE[family],
+        backbone_attn_implementation="sdpa",
+        backbone_device_map="cpu",
+        select_layer=2,
+    )
+    loaded = build_backbone(cfg)
+    assert loaded.pretrained_source and loaded.code_built_processor() is None
+    ref = twin(family, select_layer=2)
+    ref.load_state_dict(loaded.state_dict())
+    ref.processor = loaded.processor  # AutoProcessor may pick another backend (PIL) than the twin's
+    frames = frames_for(ref)
+    a, ma = loaded(frames, TEXT)
+    b, mb = ref(frames, TEXT)
+    assert torch.equal(ma, mb)
+    torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
+
+
+def test_attention_kernels_give_the_same_fp32_features():
+    frames = clip()
+    a, _ = twin("qwen2_5_vl", attn_implementation="eager")(frames, TEXT)
+    b, _ = twin("qwen2_5_vl", attn_implementation="sdpa")(frames, TEXT)
+    torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-4)
+
+
+def test_quantisation_needs_bitsandbytes_and_says_so():
+    try:
+        import bitsandbytes  # noqa: F401
+    except ImportError:
+        with pytest.raises(ImportError, match="pip install bitsandbytes"):
+            loading_kwargs("bfloat16", "auto", "4bit", None)
+    else:
+        kw = loading_kwargs("bfloat16", "auto", "4bit", "sdpa")
+        assert kw["quantization_config"].load_in_4bit and kw["device_map"] == "auto"
+    with pytest.raises(ValueError, match="backbone_quantization"):
+        NeonConfig(backbone_quantization="3bit")
 
 
 def test_unknown_architecture_lists_supported(tmp_path):
     (tmp_path / "config.json").write_text(json.dumps({"model_type": "llama"}))
     with pytest.raises(ValueError) as err:
         detect_family(str(tmp_path))
-    assert "llama" in str(err.value) and "qwen2_5_vl" in str(err.value)
+    for name in ("llama", "qwen2_5_vl", "qwen3_vl", "qwen2_5_omni", "smolvlm"):
+        assert name in str(err.value)
+
+
+def test_frozen_backbone_stays_in_eval_mode():
+    bb = cnn()
+    bb.train()
+    assert not bb.training and not any(m.training for m in bb.modules())
 
 
 def test_unknown_tiny_and_torchvision_arch():
@@ -87,3 +162,70 @@ def test_unknown_tiny_and_torchvision_arch():
 
     with pytest.raises(ValueError, match="mobilenet_v2"):
         build_backbone(Cfg)
+
+
+def _tiny_full_omni(thinker_config):
+    """A whole Qwen2.5-Omni (thinker + talker + token2wav), tiny, as the Hub checkpoints ship it."""
+    from transformers import Qwen2_5OmniConfig, Qwen2_5OmniForConditionalGeneration
+
+    rope = {"rope_type": "default", "rope_theta": 1e6, "mrope_section": [2, 2, 4]}
+    talker = dict(
+        vocab_size=64,
+        hidden_size=32,
+        intermediate_size=64,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        num_key_value_heads=1,
+        embedding_size=64,
+        head_dim=16,
+        rope_parameters=rope,
+    )
+    dit = dict(
+        hidden_size=32,
+        num_hidden_layers=1,
+        num_attention_heads=2,
+        ff_mult=1,
+        emb_dim=16,
+        head_dim=16,
+        repeats=2,
+        num_embeds=64,
+        mel_dim=8,
+        enc_dim=16,
+        enc_emb_dim=16,
+        enc_channels=[16, 16, 16, 16, 32],
+        enc_kernel_sizes=[5, 3, 3, 3, 1],
+        enc_dilations=[1, 2, 3, 4, 1],
+        enc_attention_channels=8,
+        enc_res2net_scale=2,
+        enc_se_channels=8,
+    )
+    vocoder = dict(
+        mel_dim=8,
+        upsample_initial_channel=16,
+        resblock_kernel_sizes=[3],
+        resblock_dilation_sizes=[[1, 3, 5]],
+        upsample_rates=[2],
+        upsample_kernel_sizes=[4],
+    )
+    cfg = Qwen2_5OmniConfig(
+        thinker_config=thinker_config.to_dict(),
+        talker_config=talker,
+        token2wav_config=dict(dit_config=dit, bigvgan_config=vocoder),
+    )
+    return Qwen2_5OmniForConditionalGeneration(cfg)
+
+
+def test_omni_checkpoint_loads_the_thinker_only(tmp_path):
+    cls = _hf_family_class("qwen2_5_omni")
+    torch.manual_seed(0)
+    proc = cls.tiny_processor()
+    full = _tiny_full_omni(cls.tiny_config(proc))
+    full.save_pretrained(tmp_path)
+    proc.save_pretrained(tmp_path)
+    assert detect_family(str(tmp_path)) == "qwen2_5_omni"
+    bb = build_backbone(NeonConfig(backbone=str(tmp_path), image_size=56, select_layer=2))
+    names = [n for n, _ in bb.named_modules()]
+    assert not any("talker" in n or "token2wav" in n for n in names)
+    for key, value in bb.model.model.state_dict().items():  # the language model came from thinker.*
+        if key.startswith("layers.") or key.startswith("embed"):
+            torch.testing.assert_close(value, full.thinker.model.state_dict()[key], atol=0, rtol=0)

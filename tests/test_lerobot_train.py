@@ -70,3 +70,31 @@ def test_train_save_and_continue_from_checkpoint(toy_dataset, tmp_path, backbone
     policy2, pre2, post2 = load_policy(ckpt)
     a2 = post2(policy2.predict_action_chunk(pre2(dict(obs))))
     assert a1.shape == (1, 16, 17) and torch.equal(a1, a2)
+
+
+@pytest.mark.parametrize("backbone", ["tiny:qwen3_vl", "tiny:qwen2_5_omni", "tiny:smolvlm"])
+def test_each_video_backbone_family_trains(toy_dataset, tmp_path, backbone):
+    out = tmp_path / "run"
+    proc = run_cli(
+        "lerobot-train",
+        train_args(
+            toy_dataset,
+            out,
+            2,
+            "--policy.type=neon",
+            f"--policy.backbone={backbone}",
+            "--policy.image_size=56",
+            "--policy.hidden_dim=64",
+            "--policy.n_heads=4",
+            "--policy.device=cpu",
+        ),
+    )
+    assert "step:2" in proc.stdout + proc.stderr
+    policy, pre, post = load_policy(out / "checkpoints" / "last" / "pretrained_model")
+    assert policy.backbone.family == backbone.removeprefix("tiny:")
+    obs = {
+        "observation.images.ego_view": torch.rand(3, 64, 64),
+        "observation.state": torch.zeros(17),
+        "task": "go",
+    }
+    assert post(policy.predict_action_chunk(pre(obs))).shape == (1, 16, 17)

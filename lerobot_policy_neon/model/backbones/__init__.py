@@ -11,8 +11,35 @@ import torch
 from .base import Backbone
 
 # checkpoint config `model_type` -> family
-MODEL_TYPES = {"qwen2_5_vl": "qwen2_5_vl"}
-TINY = {"tiny:qwen2_5_vl": "qwen2_5_vl", "tiny:torchvision": "torchvision"}
+MODEL_TYPES = {
+    "qwen2_5_vl": "qwen2_5_vl",  # Qwen2.5-VL-3B/7B, Cosmos-Reason1-7B
+    "qwen3_vl": "qwen3_vl",  # Qwen3-VL, Cosmos-Reason2-2B/8B
+    "qwen2_5_omni": "qwen2_5_omni",  # Qwen2.5-Omni-3B/7B (the thinker is loaded)
+    "qwen2_5_omni_thinker": "qwen2_5_omni",
+    "smolvlm": "smolvlm",  # SmolVLM2 Video-Instruct
+}
+TINY = {
+    "tiny:qwen2_5_vl": "qwen2_5_vl",
+    "tiny:qwen3_vl": "qwen3_vl",
+    "tiny:qwen2_5_omni": "qwen2_5_omni",
+    "tiny:smolvlm": "smolvlm",
+    "tiny:torchvision": "torchvision",
+}
+FAMILIES = ("torchvision", "qwen2_5_vl", "qwen3_vl", "qwen2_5_omni", "smolvlm")
+
+
+def _hf_family_class(family: str):
+    if family == "qwen2_5_vl":
+        from .qwen2_5_vl import QwenVideoBackbone as cls
+    elif family == "qwen3_vl":
+        from .qwen3_vl import Qwen3VideoBackbone as cls
+    elif family == "qwen2_5_omni":
+        from .qwen2_5_omni import QwenOmniBackbone as cls
+    elif family == "smolvlm":
+        from .smolvlm import SmolVLMBackbone as cls
+    else:
+        raise ValueError(f"backbone_family={family!r} is not supported; expected one of {list(FAMILIES)}")
+    return cls
 
 
 def detect_family(backbone: str, revision: str | None = None) -> str:
@@ -22,9 +49,10 @@ def detect_family(backbone: str, revision: str | None = None) -> str:
         if backbone not in TINY:
             raise ValueError(f"Unknown tiny twin {backbone!r}; expected one of {sorted(TINY)}")
         return TINY[backbone]
-    from transformers import AutoConfig
+    from transformers import PretrainedConfig
 
-    model_type = AutoConfig.from_pretrained(backbone, revision=revision).model_type
+    # the raw config.json, so thinker-only exports (model_type qwen2_5_omni_thinker) resolve too
+    model_type = PretrainedConfig.get_config_dict(backbone, revision=revision)[0].get("model_type")
     if model_type not in MODEL_TYPES:
         raise ValueError(
             f"Backbone {backbone!r} has architecture model_type={model_type!r}, which Neon does not support; "
@@ -66,18 +94,18 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
             saved_processor=saved_processor,
             token_pool=cfg.token_pool,
         )
-    if family == "qwen2_5_vl":
-        from .qwen2_5_vl import QwenVideoBackbone
-
-        return QwenVideoBackbone(
-            cfg.backbone,
-            cfg.backbone_revision,
-            cfg.select_layer,
-            cfg.backbone_dtype,
-            cfg.image_size,
-            saved_processor=saved_processor,
-        )
-    raise ValueError(f"backbone_family={family!r} is not supported; expected one of torchvision, qwen2_5_vl")
+    return _hf_family_class(family)(
+        cfg.backbone,
+        cfg.backbone_revision,
+        cfg.select_layer,
+        cfg.backbone_dtype,
+        cfg.image_size,
+        cfg.video_fps,
+        device_map=cfg.backbone_device_map,
+        quantization=cfg.backbone_quantization,
+        attn_implementation=cfg.backbone_attn_implementation,
+        saved_processor=saved_processor,
+    )
 
 
 def has_pretrained_source(cfg) -> bool:

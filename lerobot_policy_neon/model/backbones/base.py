@@ -26,7 +26,7 @@ class Backbone(nn.Module):
     """`encode(frames, text) -> (tokens, mask)`.
 
     frames: (B, T, V, C, H, W) float in [0, 1] (T frames of V cameras, oldest first).
-    text: B instructions.
+    text: B instructions; audio: optional (B, samples) 16 kHz mono waveform.
     tokens: (B, N, hidden_size); mask: (B, N) bool, True where a token is real (not padding and
     not prompt boilerplate). A frozen backbone stays in eval mode and never builds a graph.
     """
@@ -49,7 +49,7 @@ class Backbone(nn.Module):
         """Everything that changes the features, for cache keys and model cards."""
         raise NotImplementedError
 
-    def encode(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+    def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         raise NotImplementedError
 
     def freeze(self) -> Backbone:
@@ -62,8 +62,10 @@ class Backbone(nn.Module):
         # A frozen backbone stays in eval mode even while the policy trains (no dropout, fixed norms).
         return super().train(False if self.frozen else mode)
 
-    def forward(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+    def forward(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """`audio` (B, samples) 16 kHz mono, for families that hear (Qwen2.5-Omni) or an audio encoder."""
+        kw = {} if audio is None else {"audio": audio}
         if self.frozen:
             with torch.no_grad():
-                return self.encode(frames, text)
-        return self.encode(frames, text)
+                return self.encode(frames, text, **kw)
+        return self.encode(frames, text, **kw)

@@ -105,7 +105,7 @@ class TorchvisionBackbone(Backbone):
         tokens = torch.cat([img_tokens, txt_token], dim=1)
         return tokens, torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device)
 
-    def encode(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor]:
+    def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         b, t = frames.shape[:2]
         feats = self.encode_frames(frames.flatten(0, 1))
         return self.assemble(feats.reshape(b, t, *feats.shape[1:]), self.embed_text(text))

@@ -1,0 +1,186 @@
+"""Shared machinery of the transformers video/vision-language backbones.
+
+A family subclass says how to build its tiny twin, which model class loads the checkpoint, where its
+language model's decoder layers live and how a frame window + instruction become model inputs.
+This class does the rest: loading (dtype, device_map, quantisation, attention implementation),
+layer selection with truncation (decoder layers above `select_layer` and the final norm are
+removed, so they cost nothing), freezing, and the token mask (padding and the chat prefix out).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+import torch
+from torch import Tensor, nn
+from transformers import AutoProcessor
+
+from .base import Backbone
+
+DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}
+
+
+def loading_kwargs(
+    dtype: str, device_map: str | None, quantization: str | None, attn_implementation: str | None
+) -> dict:
+    """`from_pretrained` keyword arguments for a big checkpoint."""
+    kw: dict = {"dtype": DTYPES[dtype]}
+    if device_map:
+        kw["device_map"] = device_map
+    if attn_implementation:
+        kw["attn_implementation"] = attn_implementation
+    if quantization:
+        if importlib.util.find_spec("bitsandbytes") is None:
+            raise ImportError(
+                f"backbone_quantization={quantization!r} needs bitsandbytes: pip install bitsandbytes "
+                "(CUDA GPU required), or set backbone_quantization=None"
+            )
+        from transformers import BitsAndBytesConfig
+
+        if quantization == "4bit":
+            kw["quantization_config"] = BitsAndBytesConfig(
+                load_in_4bit=True, bnb_4bit_quant_type="nf4", bnb_4bit_compute_dtype=DTYPES[dtype]
+            )
+        else:
+            kw["quantization_config"] = BitsAndBytesConfig(load_in_8bit=True)
+    return kw
+
+
+class HFVideoBackbone(Backbone):
+    family = ""
+    tiny_id = ""
+    model_class = None  # the transformers class whose from_pretrained loads the checkpoint
+    prompt_prefix = "<|im_start|>user\n"  # chat boilerplate before the media: masked out
+    default_layer_fraction = 0.5  # select_layer=None -> this fraction of the decoder depth
+    min_select_layer = 1
+
+    def __init__(
+        self,
+        name: str,
+        revision: str | None = None,
+        select_layer: int | None = None,
+        dtype: str = "float32",
+        image_size: int = 224,
+        fps: float = 10.0,
+        *,
+        device_map: str | None = None,
+        quantization: str | None = None,
+        attn_implementation: str | None = None,
+        truncate: bool = True,
+        saved_processor: str | None = None,
+    ):
+        super().__init__()
+        self.name, self.revision, self.image_size, self.fps = name, revision, image_size, fps
+        self.dtype_name = dtype
+        if name == self.tiny_id:
+            # the copy saved in a checkpoint wins over the one built in code
+            self.processor = (
+                AutoProcessor.from_pretrained(saved_processor) if saved_processor else self.tiny_processor()
+            )
+            config = self.tiny_config(self.processor)
+            full = self.model_class._from_config(
+                config, dtype=DTYPES[dtype], attn_implementation=attn_implementation
+            )
+            self.pretrained_source = False
+        else:
+            self.processor = AutoProcessor.from_pretrained(name, revision=revision)
+            kw = loading_kwargs(dtype, device_map, quantization, attn_implementation)
+            full = self.model_class.from_pretrained(name, revision=revision, **kw)
+            self.pretrained_source = True
+        self.model = self.core(full)
+        text_model, text_config = self.text_model(), self.text_config()
+        n_layers = int(text_config.num_hidden_layers)
+        layer = round(n_layers * self.default_layer_fraction) if select_layer is None else select_layer
+        layer = layer + n_layers + 1 if layer < 0 else layer
+        if not max(1, self.min_select_layer) <= layer <= n_layers:
+            raise ValueError(
+                f"select_layer={select_layer} is out of range for {name} ({n_layers} decoder layers; "
+                f"{self.family} needs >= {self.min_select_layer})"
+            )
+        self.select_layer, self.truncated = layer, truncate
+        if truncate:
+            text_model.layers = nn.ModuleList(list(text_model.layers)[:layer])
+            text_model.norm = nn.Identity()  # `select_layer` hidden states are taken before the final norm
+        self.hidden_size = int(text_config.hidden_size)
+        self._prefix_len = len(self.tokenizer(self.prompt_prefix)["input_ids"])
+        self.freeze()
+
+    # ----------------------------------------------------------------- family hooks
+    @staticmethod
+    def tiny_processor():
+        raise NotImplementedError
+
+    @staticmethod
+    def tiny_config(processor):
+        raise NotImplementedError
+
+    def core(self, full: nn.Module) -> nn.Module:
+        """What is kept of the loaded model (the LM head is never needed)."""
+        return full.model
+
+    def text_model(self) -> nn.Module:
+        return self.model.language_model
+
+    def text_config(self):
+        return self.model.config.text_config
+
+    def model_inputs(self, frames: Tensor, text: list[str], audio: Tensor | None) -> dict:
+        raise NotImplementedError
+
+    def run(self, inputs: dict, output_hidden_states: bool):
+        return self.model(**inputs, use_cache=False, output_hidden_states=output_hidden_states)
+
+    # ----------------------------------------------------------------- shared
+    @property
+    def tokenizer(self):
+        return self.processor.tokenizer
+
+    def code_built_processor(self):
+        return None if self.pretrained_source else self.processor
+
+    def identity(self) -> dict:
+        return {
+            "family": self.family,
+            "id": self.name,
+            "revision": self.revision,
+            "select_layer": self.select_layer,
+            "dtype": self.dtype_name,
+            "image_size": self.image_size,
+            "fps": self.fps,
+        }
+
+    def video_kwargs(self) -> dict:
+        px = self.image_size * self.image_size
+        return dict(do_rescale=False, size={"shortest_edge": px, "longest_edge": px})
+
+    def clips(self, frames: Tensor) -> list[Tensor]:
+        """(B, T, V, C, H, W) -> B*V clips (T, C, H, W), sample-major, on the CPU for the processor."""
+        b, _, v = frames.shape[:3]
+        return [frames[i, :, j].float().cpu() for i in range(b) for j in range(v)]
+
+    def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        inputs = self.model_inputs(frames, text, audio)
+        param = next(self.model.parameters())
+        inputs = {k: _to(v, frames.device, param.dtype) for k, v in inputs.items()}
+        out = self.run(inputs, output_hidden_states=not self.truncated)
+        hidden = _last_hidden(out) if self.truncated else out.hidden_states[self.select_layer]
+        return hidden, self._token_mask(inputs["attention_mask"])
+
+    def _token_mask(self, attention_mask: Tensor) -> Tensor:
+        """Real tokens minus the chat prefix (left or right padding)."""
+        mask = attention_mask.bool().clone()
+        start = mask.float().argmax(dim=1)  # first real token of each row
+        for row, s in enumerate(start.tolist()):
+            mask[row, s : s + self._prefix_len] = False
+        return mask
+
+
+def _to(value, device, dtype):
+    if not isinstance(value, Tensor):
+        return value
+    return value.to(device, dtype) if torch.is_floating_point(value) else value.to(device)
+
+
+def _last_hidden(out) -> Tensor:
+    hidden = getattr(out, "last_hidden_state", None)
+    return hidden if hidden is not None else out.logits  # causal-LM wrappers whose head was removed
