@@ -96,6 +96,11 @@ class NeonConfig(PreTrainedConfig):
     use_eef_state: bool = False
     use_lidar: bool = False
     use_audio: bool = False
+    # Audio for families without native audio (Qwen2.5-Omni hears through its own tower): a frozen
+    # Whisper encoder ("tiny:whisper" for tests) over `observation.audio` (16 kHz mono window).
+    audio_encoder: str = "openai/whisper-tiny"
+    audio_output: str = "pooled"  # pooled: one token; tokens: `audio_tokens` tokens in time order
+    audio_tokens: int = 8
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -126,6 +131,7 @@ class NeonConfig(PreTrainedConfig):
         _choice("head_type", self.head_type, HEAD_TYPES)
         _choice("conditioning", self.conditioning, CONDITIONING)
         _choice("backbone_dtype", self.backbone_dtype, BACKBONE_DTYPES)
+        _choice("audio_output", self.audio_output, ("pooled", "tokens"))
         if self.backbone_quantization is not None:
             _choice("backbone_quantization", self.backbone_quantization, QUANTIZATION)
         if self.backbone_attn_implementation is not None:
@@ -147,6 +153,7 @@ class NeonConfig(PreTrainedConfig):
             "n_xattn_layers",
             "token_pool",
             "flow_layers",
+            "audio_tokens",
             "flow_steps",
         ):
             _positive(name, getattr(self, name))

@@ -13,7 +13,8 @@ from lerobot.utils.device_utils import resolve_safetensors_device
 from torch import Tensor, nn
 
 from .configuration_neon import NeonConfig
-from .model.backbones import build_backbone, has_pretrained_source
+from .model.audio_encoder import WhisperAudioEncoder
+from .model.backbones import build_backbone, detect_family, has_pretrained_source
 from .model.backbones.base import resize_frames
 from .model.flow import FlowHead
 from .model.frame_window import FrameWindow
@@ -47,6 +48,12 @@ class NeonPolicy(PreTrainedPolicy):
         self.token_proj = nn.Sequential(nn.Linear(hidden, d), nn.RMSNorm(d))
         self.state_dim = config.input_features[OBS_STATE].shape[-1]
         self.proprio = MLPEncoder(self.state_dim, d)
+        self.native_audio = config.use_audio and _family(config) == "qwen2_5_omni"
+        if config.use_audio and not self.native_audio:
+            self.audio_encoder = WhisperAudioEncoder(config.audio_encoder, config.audio_output, config.audio_tokens)
+            self.audio_proj = nn.Sequential(nn.Linear(self.audio_encoder.hidden_size, d), nn.RMSNorm(d))
+            # stands in for the audio tokens when a request carries no audio: fusion width never changes
+            self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
         self.head = _build_head(config)
         self.init_rtc_processor()
         self.reset()
@@ -82,7 +89,7 @@ class NeonPolicy(PreTrainedPolicy):
                 batch["index"], text, self.config.observation_delta_indices, views
             )
             device = self.token_proj[0].weight.device
-            memory, mask = self.token_proj(tokens.to(device)), mask.to(device)
+            memory, mask = self._add_audio(self.token_proj(tokens.to(device)), mask.to(device), self._audio(batch))
         else:
             frames, state, text = self._inputs(batch, live=False)
             memory, mask = self._memory(frames, text, self._audio(batch))
@@ -182,21 +189,37 @@ class NeonPolicy(PreTrainedPolicy):
     def _audio(self, batch: dict[str, Tensor]) -> Tensor | None:
         """The 16 kHz mono window (B, samples) when the policy hears; absent audio is no error."""
         audio = batch.get(OBS_AUDIO) if self.config.use_audio else None
-        return audio[:, -1] if audio is not None and audio.ndim == 3 else audio
+        if audio is None:
+            return None
+        if audio.ndim == 1:  # one unbatched window (LeRobot's batch step leaves unknown keys alone)
+            return audio[None]
+        return audio[:, -1] if audio.ndim == 3 else audio  # (B, T, samples) windows: the current one
 
     def _memory(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
             self.backbone = build_backbone(self.config, _saved_processor_dir(self.config))
             self.backbone.to(self.token_proj[0].weight.device)
-        tokens, mask = self.backbone(frames, text, audio)
-        return self.token_proj(tokens.float()), mask
+        tokens, mask = self.backbone(frames, text, audio if self.native_audio else None)
+        return self._add_audio(self.token_proj(tokens.float()), mask, audio)
+
+    def _add_audio(self, memory: Tensor, mask: Tensor, audio: Tensor | None) -> tuple[Tensor, Tensor]:
+        """Append the Whisper audio tokens (or the learned 'absent' tokens) to the backbone tokens."""
+        if "audio_encoder" not in self._modules:
+            return memory, mask
+        b = memory.shape[0]
+        if audio is None:
+            extra = self.audio_absent[None].expand(b, -1, -1)
+        else:
+            extra = self.audio_proj(self.audio_encoder(audio).to(memory.device))
+        keep = mask.new_ones(b, extra.shape[1])
+        return torch.cat([memory, extra], dim=1), torch.cat([mask, keep], dim=1)
 
     # ----------------------------------------------------------------- checkpoints
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """Frozen pretrained backbone weights are referenced by id/revision in config.json, not saved."""
         state = self.state_dict() if state_dict is None else state_dict
-        if has_pretrained_source(self.config):
-            state = {k: v for k, v in state.items() if not k.startswith("backbone.")}
+        frozen = self._frozen_pretrained_prefixes()
+        state = {k: v for k, v in state.items() if not k.startswith(frozen)}
         state = {k: v.contiguous() for k, v in state.items()}
         super()._save_pretrained(save_directory, state_dict=state)
         processor = self.backbone.code_built_processor() if "backbone" in self._modules else None
@@ -221,8 +244,8 @@ class NeonPolicy(PreTrainedPolicy):
 
         state = load_file(model_file, device=resolve_safetensors_device(map_location))
         missing, unexpected = model.load_state_dict(state, strict=False)
-        allowed = "backbone." if has_pretrained_source(model.config) else None
-        missing = [k for k in missing if not (allowed and k.startswith(allowed))]
+        frozen = model._frozen_pretrained_prefixes()
+        missing = [k for k in missing if not k.startswith(frozen)]
         if missing or unexpected:
             raise RuntimeError(
                 f"checkpoint {model_file} does not match the policy: missing {missing[:10]}, "
@@ -264,8 +287,20 @@ class NeonPolicy(PreTrainedPolicy):
         )
         return ModelCard(f"---\n{data.to_yaml()}\n---\n\n{body}")
 
+    def _frozen_pretrained_prefixes(self) -> tuple[str, ...]:
+        """State-dict prefixes rebuilt from a public source at load time, so never saved."""
+        prefixes = ("backbone.",) if has_pretrained_source(self.config) else ()
+        audio = self._modules.get("audio_encoder")
+        if audio is not None and audio.pretrained_source:
+            prefixes += ("audio_encoder.",)
+        return prefixes
+
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+
+def _family(config: NeonConfig) -> str:
+    return config.backbone_family or detect_family(config.backbone, config.backbone_revision)
 
 
 def _build_head(config: NeonConfig) -> nn.Module:
@@ -316,6 +351,11 @@ def _open_cache(config: NeonConfig):
         and all(k in config.input_features for k in config.camera_keys)
     ):
         return None  # a checkpoint trained from a cache, now used on live frames (eval, serving)
+    if config.use_audio and _family(config) == "qwen2_5_omni":
+        raise ValueError(
+            "feature_cache with use_audio=True on Qwen2.5-Omni: the cache holds the video + text tokens only, "
+            "and Omni mixes audio into them; train live (no feature_cache) or with use_audio=False"
+        )
     cache = FeatureCache(config.feature_cache)
     if not config.camera_keys:
         config.camera_keys = list(cache.identity["cameras"])

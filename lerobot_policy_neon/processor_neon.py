@@ -65,6 +65,9 @@ class NeonTaskProcessorStep(ProcessorStep):
         return features
 
 
+OBS_AUDIO = "observation.audio"
+
+
 def make_neon_pre_post_processors(
     config: NeonConfig,
     dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
@@ -74,6 +77,8 @@ def make_neon_pre_post_processors(
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
     steps = make_default_policy_processor_steps(config, dataset_stats)
+    # a waveform is fed as recorded (the audio encoder makes its own log-mel features)
+    steps.normalize.features.pop(OBS_AUDIO, None)
     relative = RelativeActionsProcessorStep(
         enabled=config.use_relative_actions,
         exclude_joints=list(config.relative_exclude_joints),
