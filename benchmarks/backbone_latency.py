@@ -29,18 +29,64 @@ TWINS = {
 }
 # Architecture of the released checkpoints, transcribed from their config.json files.
 REAL = {
-    "Qwen2.5-VL-3B": ("qwen2_5_vl", dict(hidden_size=2048, intermediate_size=11008, num_hidden_layers=36,
-                                         num_attention_heads=16, num_key_value_heads=2),
-                      dict(depth=32, hidden_size=1280, intermediate_size=3420, num_heads=16, out_hidden_size=2048,
-                           window_size=112, fullatt_block_indexes=[7, 15, 23, 31])),
-    "Qwen2.5-VL-7B": ("qwen2_5_vl", dict(hidden_size=3584, intermediate_size=18944, num_hidden_layers=28,
-                                         num_attention_heads=28, num_key_value_heads=4),
-                      dict(depth=32, hidden_size=1280, intermediate_size=3420, num_heads=16, out_hidden_size=3584,
-                           window_size=112, fullatt_block_indexes=[7, 15, 23, 31])),
-    "Qwen3-VL-2B": ("qwen3_vl", dict(hidden_size=2048, intermediate_size=6144, num_hidden_layers=28,
-                                     num_attention_heads=16, num_key_value_heads=8, head_dim=128),
-                    dict(depth=24, hidden_size=1024, intermediate_size=4096, num_heads=16, out_hidden_size=2048,
-                         deepstack_visual_indexes=[5, 11, 17], num_position_embeddings=2304)),
+    "Qwen2.5-VL-3B": (
+        "qwen2_5_vl",
+        dict(
+            hidden_size=2048,
+            intermediate_size=11008,
+            num_hidden_layers=36,
+            num_attention_heads=16,
+            num_key_value_heads=2,
+        ),
+        dict(
+            depth=32,
+            hidden_size=1280,
+            intermediate_size=3420,
+            num_heads=16,
+            out_hidden_size=2048,
+            window_size=112,
+            fullatt_block_indexes=[7, 15, 23, 31],
+        ),
+    ),
+    "Qwen2.5-VL-7B": (
+        "qwen2_5_vl",
+        dict(
+            hidden_size=3584,
+            intermediate_size=18944,
+            num_hidden_layers=28,
+            num_attention_heads=28,
+            num_key_value_heads=4,
+        ),
+        dict(
+            depth=32,
+            hidden_size=1280,
+            intermediate_size=3420,
+            num_heads=16,
+            out_hidden_size=3584,
+            window_size=112,
+            fullatt_block_indexes=[7, 15, 23, 31],
+        ),
+    ),
+    "Qwen3-VL-2B": (
+        "qwen3_vl",
+        dict(
+            hidden_size=2048,
+            intermediate_size=6144,
+            num_hidden_layers=28,
+            num_attention_heads=16,
+            num_key_value_heads=8,
+            head_dim=128,
+        ),
+        dict(
+            depth=24,
+            hidden_size=1024,
+            intermediate_size=4096,
+            num_heads=16,
+            out_hidden_size=2048,
+            deepstack_visual_indexes=[5, 11, 17],
+            num_position_embeddings=2304,
+        ),
+    ),
 }
 
 
@@ -73,8 +119,14 @@ def _real_size_policy(name: str, image: int, dtype: str):
     family, text, vision = REAL[name]
     cls = _hf_family_class(family)
     inp, out = _features(image)
-    cfg = NeonConfig(backbone=cls.tiny_id, image_size=image, device="cuda", backbone_dtype=dtype,
-                     input_features=inp, output_features=out)
+    cfg = NeonConfig(
+        backbone=cls.tiny_id,
+        image_size=image,
+        device="cuda",
+        backbone_dtype=dtype,
+        input_features=inp,
+        output_features=out,
+    )
     tiny_cfg = cls.tiny_config
     cls.tiny_config = staticmethod(lambda proc: _scaled(tiny_cfg(proc), text, vision))
     try:
@@ -107,7 +159,9 @@ def measure_one(key: str, runs: int, real_size: bool) -> dict:
 
         backbone, image = TWINS[key]
         inp, out = _features(image)
-        cfg = NeonConfig(backbone=backbone, image_size=image, device="cpu", input_features=inp, output_features=out)
+        cfg = NeonConfig(
+            backbone=backbone, image_size=image, device="cpu", input_features=inp, output_features=out
+        )
         policy = NeonPolicy(cfg).eval()
     batch = _observation(image, device)
 
@@ -115,10 +169,12 @@ def measure_one(key: str, runs: int, real_size: bool) -> dict:
         if device == "cuda":
             torch.cuda.synchronize()
 
-    frames = torch.stack([batch[k] for k in cfg.cameras], dim=1)[:, None].expand(-1, cfg.n_obs_frames, -1, -1, -1, -1)
+    frames = torch.stack([batch[k] for k in cfg.cameras], dim=1)[:, None].expand(
+        -1, cfg.n_obs_frames, -1, -1, -1, -1
+    )
     enc, full = [], []
     with torch.no_grad():
-        for i in range(runs + 2):
+        for _ in range(runs + 2):
             sync()
             t = time.perf_counter()
             tokens, mask = policy.backbone(frames, batch["task"])
@@ -129,8 +185,11 @@ def measure_one(key: str, runs: int, real_size: bool) -> dict:
             policy.predict_action_chunk(dict(batch))
             sync()
             full.append(time.perf_counter() - t)
-    peak = (torch.cuda.max_memory_allocated() / 2**20 if device == "cuda"
-            else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    peak = (
+        torch.cuda.max_memory_allocated() / 2**20
+        if device == "cuda"
+        else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    )
     return {
         "model": key,
         "family": policy.backbone.family,
@@ -163,9 +222,16 @@ def main() -> None:
             continue
         rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
         r = rows[-1]
-        print(f"{key:<16} hidden {r['hidden_size']:>5}  tokens {r['tokens']:>4}  encode {r['encode_ms_p50']:>8.1f} ms  "
-              f"chunk {r['predict_chunk_ms_p50']:>8.1f} ms  peak {r['peak_mem_mb']:>6} MB  [{r['device']}]", flush=True)
-    print(json.dumps({f"{r['model']}_predict_chunk_ms_p50": r["predict_chunk_ms_p50"] for r in rows} | {"rows": rows}))
+        print(
+            f"{key:<16} hidden {r['hidden_size']:>5}  tokens {r['tokens']:>4}  encode {r['encode_ms_p50']:>8.1f} ms  "
+            f"chunk {r['predict_chunk_ms_p50']:>8.1f} ms  peak {r['peak_mem_mb']:>6} MB  [{r['device']}]",
+            flush=True,
+        )
+    print(
+        json.dumps(
+            {f"{r['model']}_predict_chunk_ms_p50": r["predict_chunk_ms_p50"] for r in rows} | {"rows": rows}
+        )
+    )
 
 
 if __name__ == "__main__":

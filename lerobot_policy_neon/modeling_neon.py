@@ -50,7 +50,9 @@ class NeonPolicy(PreTrainedPolicy):
         self.proprio = MLPEncoder(self.state_dim, d)
         self.native_audio = config.use_audio and _family(config) == "qwen2_5_omni"
         if config.use_audio and not self.native_audio:
-            self.audio_encoder = WhisperAudioEncoder(config.audio_encoder, config.audio_output, config.audio_tokens)
+            self.audio_encoder = WhisperAudioEncoder(
+                config.audio_encoder, config.audio_output, config.audio_tokens
+            )
             self.audio_proj = nn.Sequential(nn.Linear(self.audio_encoder.hidden_size, d), nn.RMSNorm(d))
             # stands in for the audio tokens when a request carries no audio: fusion width never changes
             self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
@@ -89,7 +91,9 @@ class NeonPolicy(PreTrainedPolicy):
                 batch["index"], text, self.config.observation_delta_indices, views
             )
             device = self.token_proj[0].weight.device
-            memory, mask = self._add_audio(self.token_proj(tokens.to(device)), mask.to(device), self._audio(batch))
+            memory, mask = self._add_audio(
+                self.token_proj(tokens.to(device)), mask.to(device), self._audio(batch)
+            )
         else:
             frames, state, text = self._inputs(batch, live=False)
             memory, mask = self._memory(frames, text, self._audio(batch))

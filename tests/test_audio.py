@@ -26,8 +26,14 @@ def audio_config(**kw):
     inp, out = features()
     inp[AUDIO] = PolicyFeature(FeatureType.STATE, (WINDOW,))
     kw = {"backbone": "tiny:torchvision", "image_size": 64, "hidden_dim": 64, "n_heads": 4, **kw}
-    return NeonConfig(device="cpu", input_features=inp, output_features=out, use_audio=True,
-                      audio_encoder="tiny:whisper", **kw)
+    return NeonConfig(
+        device="cpu",
+        input_features=inp,
+        output_features=out,
+        use_audio=True,
+        audio_encoder="tiny:whisper",
+        **kw,
+    )
 
 
 @pytest.mark.parametrize("output,n", [("pooled", 1), ("tokens", 8)])
@@ -57,7 +63,9 @@ def test_audio_path_trains_and_round_trips(tmp_path):
     torch.manual_seed(0)
     policy = NeonPolicy(audio_config())
     batch = {**live_batch(b=4), AUDIO: tone(b=4)}
-    batch["observation.images.ego_view"] = batch["observation.images.ego_view"][:, None].expand(-1, 4, -1, -1, -1)
+    batch["observation.images.ego_view"] = batch["observation.images.ego_view"][:, None].expand(
+        -1, 4, -1, -1, -1
+    )
     batch["action"] = torch.randn(4, 16, 17)
     loss, _ = policy(batch)
     loss.backward()
@@ -78,8 +86,14 @@ def test_waveform_is_not_normalised_by_the_preprocessor():
     }
     pre, _ = make_neon_pre_post_processors(cfg, stats)
     wave = tone(b=1)[0]
-    out = pre({"observation.images.ego_view": torch.rand(3, 64, 64), "observation.state": torch.ones(17),
-               AUDIO: wave, "task": "go"})
+    out = pre(
+        {
+            "observation.images.ego_view": torch.rand(3, 64, 64),
+            "observation.state": torch.ones(17),
+            AUDIO: wave,
+            "task": "go",
+        }
+    )
     torch.testing.assert_close(out[AUDIO].reshape(-1), wave)
     torch.testing.assert_close(out["observation.state"][0], torch.full((17,), 0.5))
     assert AUDIO in cfg.input_features  # the policy still expects it

@@ -24,7 +24,9 @@ class WhisperAudioEncoder(nn.Module):
         self.name, self.output, self.n_tokens = name, output, n_tokens
         if name == TINY_ID:
             # 2 s windows, 2 layers, 32 wide: built in code, no download
-            self.features = WhisperFeatureExtractor(feature_size=80, sampling_rate=SAMPLE_RATE, chunk_length=2)
+            self.features = WhisperFeatureExtractor(
+                feature_size=80, sampling_rate=SAMPLE_RATE, chunk_length=2
+            )
             cfg = WhisperConfig(
                 num_mel_bins=80,
                 d_model=32,
