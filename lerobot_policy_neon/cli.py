@@ -43,7 +43,44 @@ def main(argv: list[str] | None = None) -> int:
     ol.add_argument("--episodes", type=int, nargs="+", default=None, help="episode indices (default: all)")
     ol.add_argument("--action-horizon", type=int, default=16, help="steps executed between two queries")
     ol.add_argument("--output-dir", default="outputs/open_loop")
+    srv = sub.add_parser("serve", help="serve a checkpoint over HTTP (GET /health, POST /predict, ...)")
+    srv.add_argument("--policy.path", dest="policy_path", required=True)
+    srv.add_argument("--host", default="127.0.0.1", help="bind address (non-loopback needs --token)")
+    srv.add_argument("--port", type=int, default=8300)
+    srv.add_argument("--token", default=None, help="bearer token clients must send")
+    srv.add_argument("--device", default="cpu")
+    srv.add_argument("--queue-size", type=int, default=8, help="requests waiting beyond this get 503")
+    srv.add_argument("--max-body-mb", type=float, default=16)
+    dep = sub.add_parser("deploy-sim", help="run the sim G1 through client, server and safety layer")
+    dep.add_argument("--policy.path", dest="policy_path", required=True)
+    dep.add_argument("--task", default="reach")
+    dep.add_argument("--episodes", type=int, default=10)
+    dep.add_argument("--seed", type=int, default=5000)
+    dep.add_argument(
+        "--realtime", action="store_true", help="wall-clock loop with real latency (default: lockstep)"
+    )
+    dep.add_argument("--schedule", default="linear", choices=["linear", "exp", "step", "rtc"])
     args, rest = parser.parse_known_args(argv)
+    if args.command == "serve":
+        from .serving.server import serve
+
+        serve(
+            args.policy_path, args.host, args.port, args.token, args.device, args.queue_size, args.max_body_mb
+        )
+        return 0
+    if args.command == "deploy-sim":
+        from .serving.deploy_sim import deploy_sim
+
+        r = deploy_sim(
+            args.policy_path,
+            args.task,
+            args.episodes,
+            args.seed,
+            lockstep=not args.realtime,
+            schedule=args.schedule,
+        )
+        print(json.dumps(r))
+        return 0
     if args.command == "eval":
         from .evaluation.open_loop import open_loop_eval
 

@@ -20,10 +20,22 @@ from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 PRESETS = sorted(CONFIGS.glob("*.json"))
-FAMILY_OF = {"torchvision:": "torchvision", "Qwen/Qwen2.5-Omni": "qwen2_5_omni", "nvidia/Cosmos-Reason2": "qwen3_vl"}
+FAMILY_OF = {
+    "torchvision:": "torchvision",
+    "Qwen/Qwen2.5-Omni": "qwen2_5_omni",
+    "nvidia/Cosmos-Reason2": "qwen3_vl",
+}
 TWIN_OF = {family: twin for twin, family in TINY.items()}
-PROMISED = {"edge_3b", "default_arms_only", "default_wholebody", "cosmos_physics", "large_arms", "large_cosmos",
-            "large_wholebody", "cpu_demo"}
+PROMISED = {
+    "edge_3b",
+    "default_arms_only",
+    "default_wholebody",
+    "cosmos_physics",
+    "large_arms",
+    "large_cosmos",
+    "large_wholebody",
+    "cpu_demo",
+}
 
 
 def twin_of(backbone: str) -> str:
@@ -33,8 +45,9 @@ def twin_of(backbone: str) -> str:
 @pytest.fixture(scope="module")
 def toy_whole_body(tmp_path_factory):
     root = tmp_path_factory.mktemp("toy_wb") / "toy"
-    make_toy_dataset(root, n_episodes=2, episode_len=20, image_size=64, control_mode="whole_body",
-                     repo_id="neon/toy_g1_wb")
+    make_toy_dataset(
+        root, n_episodes=2, episode_len=20, image_size=64, control_mode="whole_body", repo_id="neon/toy_g1_wb"
+    )
     return root
 
 
@@ -51,17 +64,29 @@ def test_preset_parses_and_its_twin_trains_a_step(preset, toy_dataset, toy_whole
     cfg = draccus.parse(
         TrainPipelineConfig,
         config_path=str(preset),
-        args=[f"--policy.backbone={twin}", "--policy.image_size=56", "--policy.device=cpu",
-              "--policy.backbone_dtype=float32", f"--dataset.repo_id={repo}", f"--dataset.root={root}"],
+        args=[
+            f"--policy.backbone={twin}",
+            "--policy.image_size=56",
+            "--policy.device=cpu",
+            "--policy.backbone_dtype=float32",
+            f"--dataset.repo_id={repo}",
+            f"--dataset.root={root}",
+        ],
     )
     policy_cfg = cfg.policy
     assert policy_cfg.type == "neon" and policy_cfg.control_mode == raw["policy"]["control_mode"]
     for key, value in raw["policy"].items():  # everything else came through as written
         if key not in ("type", "backbone", "image_size", "device", "backbone_dtype"):
             assert getattr(policy_cfg, key) == value, key
-    ds = LeRobotDataset(repo, root=root, video_backend="pyav",
-                        delta_timestamps={"action": [i / 10 for i in range(policy_cfg.chunk_size)],
-                                          "observation.images.ego_view": [-i / 10 for i in range(3, -1, -1)]})
+    ds = LeRobotDataset(
+        repo,
+        root=root,
+        video_backend="pyav",
+        delta_timestamps={
+            "action": [i / 10 for i in range(policy_cfg.chunk_size)],
+            "observation.images.ego_view": [-i / 10 for i in range(3, -1, -1)],
+        },
+    )
     fill_features(policy_cfg, ds.meta)
     torch.manual_seed(0)
     policy = NeonPolicy(policy_cfg, dataset_meta=ds.meta)
@@ -72,7 +97,9 @@ def test_preset_parses_and_its_twin_trains_a_step(preset, toy_dataset, toy_whole
     loss.backward()
     opt.step()
     assert torch.isfinite(loss)
-    if raw["policy"].get("hidden_dim") == 1024:  # the large presets: ~44M-parameter heads on the real backbone
+    if (
+        raw["policy"].get("hidden_dim") == 1024
+    ):  # the large presets: ~44M-parameter heads on the real backbone
         assert 35e6 < policy.trainable_parameters() < 50e6
 
 
@@ -93,5 +120,7 @@ def test_cpu_demo_preset_trains_through_lerobot_train(toy_dataset, tmp_path):
             "--num_workers=0",
         ],
     )
-    saved = json.loads((tmp_path / "run" / "checkpoints" / "000001" / "pretrained_model" / "config.json").read_text())
+    saved = json.loads(
+        (tmp_path / "run" / "checkpoints" / "000001" / "pretrained_model" / "config.json").read_text()
+    )
     assert saved["control_mode"] == "arms_only" and saved["n_obs_frames"] == 4

@@ -9,21 +9,27 @@ from torch import Tensor
 
 
 class FrameWindow:
-    """Push one frame per control step; read the last `n_frames` frames every `stride` steps, oldest
-    first. At an episode start the first frame is repeated, as LeRobot's loader pads windows."""
+    """Append one frame per policy step; read the last `n_frames` frames every `stride` steps,
+    oldest first. At an episode start the first frame is repeated, as LeRobot's loader pads windows.
+    Frames can be anything (tensors for the policy, encoded images for the serving client)."""
 
     def __init__(self, n_frames: int, stride: int = 1):
         self.stride = stride
-        self._frames: deque[Tensor] = deque(maxlen=(n_frames - 1) * stride + 1)
+        self._frames: deque = deque(maxlen=(n_frames - 1) * stride + 1)
 
     def reset(self) -> None:
         self._frames.clear()
 
-    def push(self, frame: Tensor) -> Tensor:
-        """frame (B, ...) -> window (B, n_frames, ...)."""
+    def append(self, frame) -> None:
         if not self._frames:
             self._frames.extend([frame] * self._frames.maxlen)
         else:
             self._frames.append(frame)
-        picked = list(self._frames)[:: -self.stride][::-1]
-        return torch.stack(picked, dim=1)
+
+    def picked(self) -> list:
+        return list(self._frames)[:: -self.stride][::-1]
+
+    def push(self, frame: Tensor) -> Tensor:
+        """frame (B, ...) -> window (B, n_frames, ...)."""
+        self.append(frame)
+        return torch.stack(self.picked(), dim=1)

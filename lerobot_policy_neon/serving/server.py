@@ -1,0 +1,272 @@
+"""`neon serve`: a Neon checkpoint behind an asyncio HTTP server (aiohttp).
+
+One model worker thread takes requests from a bounded queue (a full queue answers 503 at once);
+the event loop only parses, validates and answers. Loopback by default; a bearer token is required
+to bind anywhere else. Malformed requests get a 4xx naming the field; pickle never crosses the wire.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import ipaddress
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import torch
+from aiohttp import web
+
+from .. import __version__
+from ..g1.embodiment import unit_of
+from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
+
+LATENCY_BUCKETS_S = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
+
+
+@dataclass
+class Metrics:
+    requests: dict[tuple[str, int], int] = field(default_factory=dict)
+    buckets: list[int] = field(default_factory=lambda: [0] * (len(LATENCY_BUCKETS_S) + 1))
+    latency_sum: float = 0.0
+    latency_count: int = 0
+    errors: int = 0
+
+    def observe(self, path: str, status: int, seconds: float | None) -> None:
+        self.requests[(path, status)] = self.requests.get((path, status), 0) + 1
+        if status >= 400:
+            self.errors += 1
+        if seconds is not None:
+            self.latency_sum += seconds
+            self.latency_count += 1
+            i = next((k for k, b in enumerate(LATENCY_BUCKETS_S) if seconds <= b), len(LATENCY_BUCKETS_S))
+            self.buckets[i] += 1
+
+    def prometheus(self) -> str:
+        lines = ["# TYPE neon_requests_total counter"]
+        for (path, status), n in sorted(self.requests.items()):
+            lines.append(f'neon_requests_total{{path="{path}",status="{status}"}} {n}')
+        lines += ["# TYPE neon_errors_total counter", f"neon_errors_total {self.errors}"]
+        lines.append("# TYPE neon_predict_latency_seconds histogram")
+        acc = 0
+        for b, n in zip(LATENCY_BUCKETS_S, self.buckets, strict=False):
+            acc += n
+            lines.append(f'neon_predict_latency_seconds_bucket{{le="{b}"}} {acc}')
+        lines.append(f'neon_predict_latency_seconds_bucket{{le="+Inf"}} {acc + self.buckets[-1]}')
+        lines.append(f"neon_predict_latency_seconds_sum {self.latency_sum:.6f}")
+        lines.append(f"neon_predict_latency_seconds_count {self.latency_count}")
+        return "\n".join(lines) + "\n"
+
+
+class PolicyWorker:
+    """The loaded checkpoint; `predict` runs on the worker thread only."""
+
+    def __init__(self, policy, pre, post, checkpoint: str = ""):
+        self.policy, self.pre, self.post, self.checkpoint = policy, pre, post, checkpoint
+        cfg = policy.config
+        self.cameras = list(cfg.cameras)
+        self.state_dim = policy.state_dim
+        self.names = list(cfg.action_names)
+        self.image_size = cfg.image_size
+
+    def health(self) -> dict:
+        cfg = self.policy.config
+        modalities = ["cameras", "observation.state", "task"] + (
+            ["observation.audio"] if cfg.use_audio else []
+        )
+        return {
+            "status": "ok",
+            "version": __version__,
+            "model": self.checkpoint,
+            "backbone": cfg.backbone,
+            "head": cfg.head_type,
+            "control_mode": cfg.control_mode,
+            "action_names": self.names,
+            "action_units": [unit_of(n) for n in self.names],
+            "chunk_size": cfg.chunk_size,
+            "n_action_steps": cfg.n_action_steps,
+            "cameras": self.cameras,
+            "n_obs_frames": cfg.n_obs_frames,
+            "frame_stride": cfg.frame_stride,
+            "fps": cfg.video_fps * cfg.frame_stride,  # the rate of chunk steps and window frames
+            "image_size": cfg.image_size,
+            "state_dim": self.state_dim,
+            "modalities": modalities,
+            "supports_rtc": self.policy.supports_rtc(),
+        }
+
+    def decode(self, doc: dict) -> dict:
+        obs = decode_observation(
+            doc, self.cameras, self.state_dim, self.image_size, self.policy.config.n_obs_frames
+        )
+        for cam in self.cameras:
+            if obs[cam].ndim == 4 and obs[cam].shape[0] != self.policy.config.n_obs_frames:
+                raise WireError(cam, f"a window must hold exactly {self.policy.config.n_obs_frames} frames")
+        rtc = doc.get("rtc")
+        if rtc is not None and self.policy.config.use_relative_actions:
+            raise WireError("rtc", "an RTC prefix needs a policy trained on absolute actions")
+        if rtc is not None:
+            if not isinstance(rtc, dict):
+                raise WireError("rtc", "must be an object with 'prefix' and 'inference_delay'")
+            delay = rtc.get("inference_delay")
+            if (
+                not isinstance(delay, int)
+                or isinstance(delay, bool)
+                or not 0 <= delay < self.policy.config.chunk_size
+            ):
+                raise WireError(
+                    "rtc.inference_delay", f"must be an integer in [0, {self.policy.config.chunk_size})"
+                )
+            prefix = rtc.get("prefix")
+            if not isinstance(prefix, list) or not 0 < len(prefix) <= self.policy.config.chunk_size:
+                raise WireError("rtc.prefix", f"must be a list of 1..{self.policy.config.chunk_size} actions")
+            rows = [decode_vector(f"rtc.prefix[{i}]", row, len(self.names)) for i, row in enumerate(prefix)]
+            obs["rtc"] = {"prefix": torch.stack(rows), "inference_delay": delay}
+        return obs
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    @torch.no_grad()
+    def predict(self, obs: dict) -> dict:
+        t0 = time.perf_counter()
+        rtc = obs.pop("rtc", None)
+        batch = {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
+        model_in = self.pre(batch)
+        kwargs = {}
+        if rtc is not None:  # the prefix arrives in physical units; the model works normalised
+            kwargs = {
+                "prev_chunk_left_over": self._normalise_actions(rtc["prefix"]),
+                "inference_delay": rtc["inference_delay"],
+            }
+        chunk = self.policy.predict_action_chunk(model_in, **kwargs)
+        actions = self.post(chunk)[0].float().cpu()
+        if not torch.isfinite(actions).all():
+            raise RuntimeError("the policy produced a non-finite action")
+        return {
+            "actions": actions.tolist(),
+            "names": self.names,
+            "units": [unit_of(n) for n in self.names],
+            "chunk_size": int(actions.shape[0]),
+            "inference_ms": round(1e3 * (time.perf_counter() - t0), 3),
+        }
+
+    def _normalise_actions(self, prefix: torch.Tensor) -> torch.Tensor:
+        stats = self.pre.steps[[type(s).__name__ for s in self.pre.steps].index("NormalizerProcessorStep")]
+        s = stats._tensor_stats.get("action")
+        if s is None or "mean" not in s:
+            return prefix
+        return (prefix - s["mean"].cpu()) / s["std"].cpu().clamp_min(1e-8)
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def build_app(
+    worker: PolicyWorker, *, token: str | None = None, queue_size: int = 8, max_body_mb: float = 16
+) -> web.Application:
+    metrics = Metrics()
+    executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="neon-model")
+    slots = asyncio.Semaphore(queue_size)
+
+    def error(status: int, message: str, field_name: str | None = None) -> web.Response:
+        body = {"error": message, **({"field": field_name} if field_name else {})}
+        return web.json_response(body, status=status)
+
+    @web.middleware
+    async def guard(request: web.Request, handler):
+        t0 = time.perf_counter()
+        if token and request.path != "/health":
+            given = request.headers.get("Authorization", "")
+            if not hmac.compare_digest(given.encode(), f"Bearer {token}".encode()):
+                resp = error(401, "missing or wrong bearer token (Authorization: Bearer <token>)")
+                metrics.observe(request.path, resp.status, None)
+                return resp
+        try:
+            resp = await handler(request)
+        except WireError as err:
+            resp = error(err.status, err.message, err.field)
+        except web.HTTPException as err:
+            if err.status >= 500:
+                raise
+            resp = error(err.status, err.reason)
+        metrics.observe(
+            request.path, resp.status, time.perf_counter() - t0 if request.path == "/predict" else None
+        )
+        return resp
+
+    async def health(_: web.Request) -> web.Response:
+        return web.json_response(worker.health())
+
+    async def metrics_view(_: web.Request) -> web.Response:
+        return web.Response(text=metrics.prometheus(), content_type="text/plain")
+
+    async def reset(_: web.Request) -> web.Response:
+        await asyncio.get_running_loop().run_in_executor(executor, worker.reset)
+        return web.json_response({"status": "reset"})
+
+    async def predict(request: web.Request) -> web.Response:
+        try:
+            body = await request.read()
+        except web.HTTPRequestEntityTooLarge:
+            raise WireError("body", f"larger than the {max_body_mb:g} MB limit", 413) from None
+        doc = decode_body(body, request.headers.get("Content-Type", JSON))
+        obs = worker.decode(doc)
+        if slots.locked():
+            return error(503, f"busy: {queue_size} requests already queued")
+        async with slots:
+            out = await asyncio.get_running_loop().run_in_executor(executor, worker.predict, obs)
+        data, ctype = encode_body(
+            out, request.headers.get("Accept") or request.headers.get("Content-Type", JSON)
+        )
+        return web.Response(body=data, content_type=ctype)
+
+    async def not_found(_: web.Request) -> web.Response:
+        raise WireError(
+            "path", "unknown endpoint; use GET /health, GET /metrics, POST /predict, POST /reset", 404
+        )
+
+    app = web.Application(middlewares=[guard], client_max_size=int(max_body_mb * 2**20))
+    app.router.add_get("/health", health)
+    app.router.add_get("/metrics", metrics_view)
+    app.router.add_post("/reset", reset)
+    app.router.add_post("/predict", predict)
+    app.router.add_route("*", "/{tail:.*}", not_found)
+
+    async def stop_worker(_: web.Application) -> None:
+        executor.shutdown(wait=False)
+
+    app.on_cleanup.append(stop_worker)
+    return app
+
+
+def serve(
+    policy_path: str,
+    host: str = "127.0.0.1",
+    port: int = 8300,
+    token: str | None = None,
+    device: str = "cpu",
+    queue_size: int = 8,
+    max_body_mb: float = 16,
+) -> None:
+    if not is_loopback(host) and not token:
+        raise SystemExit(
+            f"refusing to bind {host} without --token: only loopback may be served unauthenticated"
+        )
+    from ..evaluation.checkpoint import load_policy
+
+    policy, pre, post = load_policy(policy_path, device)
+    app = build_app(
+        PolicyWorker(policy, pre, post, str(policy_path)),
+        token=token,
+        queue_size=queue_size,
+        max_body_mb=max_body_mb,
+    )
+    print(f"neon serve: {policy_path} on http://{host}:{port}", flush=True)
+    web.run_app(app, host=host, port=port, print=None, access_log=None)

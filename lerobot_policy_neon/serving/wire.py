@@ -1,0 +1,170 @@
+"""The /predict wire format: JSON or msgpack bodies, never pickle.
+
+Request::
+
+    {"observation": {
+        "observation.images.<cam>": FRAME or [FRAME, ...]   # one frame, or the window oldest first
+        "observation.state": [float, ...],                  # the control mode's state, physical units
+        "observation.audio": [float, ...]                   # optional, 16 kHz mono window
+     },
+     "task": "pick up the red box"}
+
+    FRAME = {"encoding": "jpeg" | "png", "data": <bytes>}                      (msgpack: raw bytes)
+          | {"encoding": "raw", "data": <bytes>, "shape": [H, W, 3]}          (JSON: base64 string)
+
+Response: {"actions": [[...] x action_dim] x chunk_size, "names": [...], "units": [...], ...}.
+Every violation raises `WireError` naming the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import io
+import json
+import math
+
+import msgpack
+import numpy as np
+import torch
+from PIL import Image, UnidentifiedImageError
+
+JSON, MSGPACK = "application/json", "application/msgpack"
+MAX_SIDE = 4096
+ENCODINGS = ("jpeg", "png", "raw")
+
+
+class WireError(ValueError):
+    def __init__(self, field: str, message: str, status: int = 422):
+        super().__init__(f"{field}: {message}")
+        self.field, self.message, self.status = field, message, status
+
+
+def decode_body(body: bytes, content_type: str) -> dict:
+    ctype = (content_type or "").split(";")[0].strip().lower()
+    try:
+        if ctype == MSGPACK:
+            doc = msgpack.unpackb(body, raw=False, strict_map_key=True)
+        elif ctype in (JSON, ""):
+            doc = json.loads(body)
+        else:
+            raise WireError("Content-Type", f"{ctype!r} is not supported; send {JSON} or {MSGPACK}", 415)
+    except WireError:
+        raise
+    except Exception as err:  # any parse failure of an untrusted body is the client's error
+        raise WireError("body", f"not valid {ctype or JSON}: {type(err).__name__}", 400) from None
+    if not isinstance(doc, dict):
+        raise WireError("body", f"must be an object, got {type(doc).__name__}", 400)
+    return doc
+
+
+def encode_body(doc: dict, content_type: str) -> tuple[bytes, str]:
+    if (content_type or "").split(";")[0].strip().lower() == MSGPACK:
+        return msgpack.packb(doc, use_bin_type=True), MSGPACK
+    return json.dumps(doc).encode(), JSON
+
+
+def _bytes(field: str, data) -> bytes:
+    if isinstance(data, (bytes, bytearray)):
+        return bytes(data)
+    if isinstance(data, str):
+        try:
+            return base64.b64decode(data, validate=True)
+        except (binascii.Error, ValueError):
+            raise WireError(field, "data is not valid base64") from None
+    raise WireError(
+        field, f"data must be bytes (msgpack) or a base64 string (JSON), got {type(data).__name__}"
+    )
+
+
+def decode_frame(field: str, frame, size: int) -> torch.Tensor:
+    """One frame -> (3, size, size) float in [0, 1] (the policy resizes further if needed)."""
+    if not isinstance(frame, dict):
+        raise WireError(
+            field, f"a frame must be an object with 'encoding' and 'data', got {type(frame).__name__}"
+        )
+    enc = frame.get("encoding")
+    if enc not in ENCODINGS:
+        raise WireError(field, f"encoding={enc!r}; expected one of {list(ENCODINGS)}")
+    data = _bytes(field, frame.get("data"))
+    if enc == "raw":
+        shape = frame.get("shape")
+        if (
+            not isinstance(shape, list)
+            or len(shape) != 3
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in shape)
+            or shape[2] != 3
+            or not (0 < shape[0] <= MAX_SIDE and 0 < shape[1] <= MAX_SIDE)
+        ):
+            raise WireError(
+                field, f"raw frames need shape [H, W, 3] with 0 < H, W <= {MAX_SIDE}, got {shape!r}"
+            )
+        if len(data) != shape[0] * shape[1] * 3:
+            raise WireError(
+                field, f"raw data has {len(data)} bytes, shape {shape} needs {shape[0] * shape[1] * 3}"
+            )
+        img = np.frombuffer(data, dtype=np.uint8).reshape(shape)
+    else:
+        try:
+            with Image.open(io.BytesIO(data)) as im:
+                if im.width > MAX_SIDE or im.height > MAX_SIDE:
+                    raise WireError(field, f"image is {im.width}x{im.height}; at most {MAX_SIDE} per side")
+                img = np.asarray(im.convert("RGB"))
+        except WireError:
+            raise
+        except (UnidentifiedImageError, OSError, ValueError, Image.DecompressionBombError):
+            raise WireError(field, f"data is not a decodable {enc} image") from None
+    t = torch.from_numpy(img.copy()).permute(2, 0, 1).float() / 255.0
+    if t.shape[-2:] != (size, size):
+        t = torch.nn.functional.interpolate(t[None], size=(size, size), mode="bilinear", antialias=True)[0]
+    return t
+
+
+def decode_vector(field: str, values, width: int | None) -> torch.Tensor:
+    if isinstance(values, (bytes, bytearray, str)) or not isinstance(values, list):
+        raise WireError(field, f"must be a list of numbers, got {type(values).__name__}")
+    if width is not None and len(values) != width:
+        raise WireError(field, f"has {len(values)} values, expected {width}")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        raise WireError(field, "must contain only numbers")
+    if not all(math.isfinite(v) for v in values):
+        raise WireError(field, "contains NaN or infinity")
+    return torch.tensor(values, dtype=torch.float32)
+
+
+def decode_observation(
+    doc: dict, cameras: list[str], state_dim: int, image_size: int, max_frames: int
+) -> dict:
+    """A request document -> the policy's observation dict (unbatched), validated."""
+    obs = doc.get("observation")
+    if not isinstance(obs, dict):
+        raise WireError("observation", "missing or not an object")
+    task = doc.get("task")
+    if not isinstance(task, str) or not task.strip() or len(task) > 1000:
+        raise WireError("task", "must be a non-empty instruction string (at most 1000 characters)")
+    out: dict = {"task": task}
+    for cam in cameras:
+        if cam not in obs:
+            raise WireError(
+                f"observation.{cam}" if not cam.startswith("observation") else cam, "missing camera"
+            )
+        value = obs[cam]
+        frames = value if isinstance(value, list) else [value]
+        if not 1 <= len(frames) <= max_frames:
+            raise WireError(
+                cam, f"send one frame or a window of at most {max_frames} frames, got {len(frames)}"
+            )
+        decoded = [decode_frame(cam, f, image_size) for f in frames]
+        out[cam] = torch.stack(decoded) if isinstance(value, list) else decoded[0]
+    out["observation.state"] = decode_vector("observation.state", obs.get("observation.state"), state_dim)
+    if "observation.audio" in obs:
+        audio = decode_vector("observation.audio", obs["observation.audio"], None)
+        if not 0 < audio.numel() <= 16_000 * 30:
+            raise WireError("observation.audio", "must hold 1 .. 480000 samples (30 s at 16 kHz)")
+        out["observation.audio"] = audio
+    unknown = sorted(set(obs) - set(cameras) - {"observation.state", "observation.audio"})
+    if unknown:
+        raise WireError(
+            unknown[0], f"unknown observation key; this policy takes {cameras + ['observation.state']}"
+        )
+    return out

@@ -1,0 +1,67 @@
+"""A small saved Neon checkpoint and request builders for the serving tests."""
+
+from __future__ import annotations
+
+import base64
+import io
+
+import numpy as np
+import torch
+from helpers import features
+from PIL import Image
+
+from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.modeling_neon import NeonPolicy
+from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
+
+CAM = "observation.images.ego_view"
+
+
+def save_tiny_checkpoint(path, head_type: str = "golf"):
+    torch.manual_seed(0)
+    inp, out = features()
+    cfg = NeonConfig(
+        backbone="tiny:torchvision",
+        image_size=64,
+        hidden_dim=64,
+        n_heads=4,
+        device="cpu",
+        input_features=inp,
+        output_features=out,
+        head_type=head_type,
+        noise_seed=0,
+    )
+    policy = NeonPolicy(cfg).eval()
+    ones = np.ones(17, np.float32)
+    stats = {k: {"mean": ones * 0.1, "std": ones * 0.3} for k in ("observation.state", "action")}
+    pre, post = make_neon_pre_post_processors(cfg, stats)
+    for obj in (policy, pre, post):
+        obj.save_pretrained(path)
+    return path
+
+
+def frame(seed=0, size=64) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 255, (size, size, 3), dtype=np.uint8)
+
+
+def encoded(img: np.ndarray, fmt: str) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format=fmt.upper())
+    return buf.getvalue()
+
+
+def request(encoding="png", binary=False, window=False, state=None) -> dict:
+    img = frame()
+    if encoding == "raw":
+        doc = {"encoding": "raw", "data": img.tobytes(), "shape": list(img.shape)}
+    else:
+        doc = {"encoding": encoding, "data": encoded(img, encoding)}
+    if not binary:
+        doc["data"] = base64.b64encode(doc["data"]).decode()
+    return {
+        "task": "reach the red marker",
+        "observation": {
+            CAM: [doc] * 4 if window else doc,
+            "observation.state": state if state is not None else [0.1] * 17,
+        },
+    }
