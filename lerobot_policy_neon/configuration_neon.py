@@ -52,6 +52,9 @@ class NeonConfig(PreTrainedConfig):
     select_layer: int | None = None  # decoder layer whose hidden states are used; None = family default
     freeze_backbone: bool = True
     backbone_dtype: str = "float32"
+    # "language": hidden states of decoder layer `select_layer`; "vision": the vision tower's output
+    # (projected to the LM width) + the instruction's token embeddings, no decoder layer at all.
+    backbone_features: str = "language"
     # Loading a big checkpoint (transformers families): accelerate device map ("auto", "cuda:0"),
     # bitsandbytes quantisation ("4bit" / "8bit"), attention kernel ("sdpa", "flash_attention_2").
     backbone_device_map: str | None = None
@@ -132,6 +135,7 @@ class NeonConfig(PreTrainedConfig):
         _choice("conditioning", self.conditioning, CONDITIONING)
         _choice("backbone_dtype", self.backbone_dtype, BACKBONE_DTYPES)
         _choice("audio_output", self.audio_output, ("pooled", "tokens"))
+        _choice("backbone_features", self.backbone_features, ("language", "vision"))
         if self.backbone_quantization is not None:
             _choice("backbone_quantization", self.backbone_quantization, QUANTIZATION)
         if self.backbone_attn_implementation is not None:

@@ -229,3 +229,25 @@ def test_omni_checkpoint_loads_the_thinker_only(tmp_path):
     for key, value in bb.model.model.state_dict().items():  # the language model came from thinker.*
         if key.startswith("layers.") or key.startswith("embed"):
             torch.testing.assert_close(value, full.thinker.model.state_dict()[key], atol=0, rtol=0)
+
+
+@pytest.mark.parametrize("family", HF_FAMILIES)
+def test_vision_only_features_skip_every_decoder_layer(family):
+    bb = twin(family, features="vision")
+    assert len(bb.text_model().layers) == 0
+    frames = frames_for(bb, v=2)
+    tokens, mask = bb(frames, TEXT)
+    assert tokens.shape[-1] == bb.hidden_size and mask.shape == tokens.shape[:2]
+    long_text, lmask = bb(frames, ["a longer instruction than before", "go"])
+    assert lmask[0].sum() > mask[0].sum() and lmask[1].sum() == mask[1].sum()  # the instruction's tokens
+    rev, _ = bb(frames.flip(1), TEXT)
+    assert (rev - tokens)[mask].abs().max() > 1e-4, "reversing the clip must change the features"
+    with pytest.raises(ValueError, match="leave select_layer unset"):
+        twin(family, features="vision", select_layer=2)
+
+
+def test_qwen3_keeps_the_frame_resolution_across_the_clip():
+    """Qwen3-VL's video pixel budget spans all frames; each frame must keep image_size^2 pixels."""
+    bb = twin("qwen3_vl")
+    grid = bb.model_inputs(clip(t=4, size=64), ["go", "go"], None)["video_grid_thw"]
+    assert grid[0].tolist() == [2, 4, 4]  # 4 frames -> 2 temporal patches of 4x4 (64 px / 16 px patches)

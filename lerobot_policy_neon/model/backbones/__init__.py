@@ -105,6 +105,7 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
         quantization=cfg.backbone_quantization,
         attn_implementation=cfg.backbone_attn_implementation,
         saved_processor=saved_processor,
+        features=cfg.backbone_features,
     )
 
 

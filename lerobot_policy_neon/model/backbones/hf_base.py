@@ -68,6 +68,7 @@ class HFVideoBackbone(Backbone):
         attn_implementation: str | None = None,
         truncate: bool = True,
         saved_processor: str | None = None,
+        features: str = "language",
     ):
         super().__init__()
         self.name, self.revision, self.image_size, self.fps = name, revision, image_size, fps
@@ -88,17 +89,23 @@ class HFVideoBackbone(Backbone):
             full = self.model_class.from_pretrained(name, revision=revision, **kw)
             self.pretrained_source = True
         self.model = self.core(full)
+        self.features = features
         text_model, text_config = self.text_model(), self.text_config()
         n_layers = int(text_config.num_hidden_layers)
+        if features == "vision":  # vision tower + instruction embeddings: no decoder layer runs
+            select_layer = 0 if select_layer is None else select_layer
+            if select_layer != 0:
+                raise ValueError("backbone_features='vision' uses no decoder layer: leave select_layer unset")
+            text_model.layers, text_model.norm = nn.ModuleList(), nn.Identity()
         layer = round(n_layers * self.default_layer_fraction) if select_layer is None else select_layer
         layer = layer + n_layers + 1 if layer < 0 else layer
-        if not max(1, self.min_select_layer) <= layer <= n_layers:
+        if features != "vision" and not max(1, self.min_select_layer) <= layer <= n_layers:
             raise ValueError(
                 f"select_layer={select_layer} is out of range for {name} ({n_layers} decoder layers; "
                 f"{self.family} needs >= {self.min_select_layer})"
             )
         self.select_layer, self.truncated = layer, truncate
-        if truncate:
+        if truncate and features != "vision":
             text_model.layers = nn.ModuleList(list(text_model.layers)[:layer])
             text_model.norm = nn.Identity()  # `select_layer` hidden states are taken before the final norm
         self.hidden_size = int(text_config.hidden_size)
@@ -127,6 +134,13 @@ class HFVideoBackbone(Backbone):
     def model_inputs(self, frames: Tensor, text: list[str], audio: Tensor | None) -> dict:
         raise NotImplementedError
 
+    def vision_tokens(self, inputs: dict, b: int, v: int) -> list[Tensor]:
+        """The vision tower's output projected to the language model's width, one (n, hidden) per
+        sample (its V clips in order). Qwen families: merged video tokens."""
+        out = self.model.get_video_features(inputs["pixel_values_videos"], inputs["video_grid_thw"])
+        clips = _split_clips(out.pooler_output, inputs["video_grid_thw"], self.model.config.vision_config)
+        return [torch.cat(clips[i * v : (i + 1) * v]) for i in range(b)]
+
     def run(self, inputs: dict, output_hidden_states: bool):
         return self.model(**inputs, use_cache=False, output_hidden_states=output_hidden_states)
 
@@ -147,6 +161,7 @@ class HFVideoBackbone(Backbone):
             "dtype": self.dtype_name,
             "image_size": self.image_size,
             "fps": self.fps,
+            "features": self.features,
         }
 
     def video_kwargs(self) -> dict:
@@ -159,12 +174,27 @@ class HFVideoBackbone(Backbone):
         return [frames[i, :, j].float().cpu() for i in range(b) for j in range(v)]
 
     def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
-        inputs = self.model_inputs(frames, text, audio)
+        inputs = self.model_inputs(frames, text, None if self.features == "vision" else audio)
         param = next(self.model.parameters())
         inputs = {k: _to(v, frames.device, param.dtype) for k, v in inputs.items()}
+        if self.features == "vision":
+            return self._vision_encode(inputs, frames.shape[0], frames.shape[2], text, frames.device)
         out = self.run(inputs, output_hidden_states=not self.truncated)
         hidden = _last_hidden(out) if self.truncated else out.hidden_states[self.select_layer]
         return hidden, self._token_mask(inputs["attention_mask"])
+
+    def _vision_encode(self, inputs: dict, b: int, v: int, text: list[str], device) -> tuple[Tensor, Tensor]:
+        """Vision tokens + the instruction's token embeddings (a lookup), padded into one batch."""
+        vis = self.vision_tokens(inputs, b, v)
+        ids = self.tokenizer(text, padding=True, return_tensors="pt").to(device)
+        emb = self.model.get_input_embeddings()(ids["input_ids"])
+        rows = [torch.cat([vis[i].to(emb.dtype), emb[i][ids["attention_mask"][i].bool()]]) for i in range(b)]
+        n = max(len(r) for r in rows)
+        tokens = emb.new_zeros(b, n, emb.shape[-1])
+        mask = torch.zeros(b, n, dtype=torch.bool, device=device)
+        for i, r in enumerate(rows):
+            tokens[i, : len(r)], mask[i, : len(r)] = r, True
+        return tokens, mask
 
     def _token_mask(self, attention_mask: Tensor) -> Tensor:
         """Real tokens minus the chat prefix (left or right padding)."""
@@ -173,6 +203,14 @@ class HFVideoBackbone(Backbone):
         for row, s in enumerate(start.tolist()):
             mask[row, s : s + self._prefix_len] = False
         return mask
+
+
+def _split_clips(embeds, grid_thw: Tensor, vision_config) -> list[Tensor]:
+    """Merged vision tokens (flat, or split per clip or per temporal slice) -> one tensor per clip."""
+    if isinstance(embeds, (list, tuple)):
+        embeds = torch.cat(list(embeds))
+    sizes = (grid_thw.prod(-1) // vision_config.spatial_merge_size**2).tolist()
+    return list(torch.split(embeds, sizes))
 
 
 def _to(value, device, dtype):

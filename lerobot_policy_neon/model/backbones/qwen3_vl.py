@@ -62,6 +62,11 @@ class Qwen3VideoBackbone(HFVideoBackbone):
             vision_end_token_id=ids["<|vision_end|>"],
         )
 
+    def video_kwargs(self, n_frames: int = 1) -> dict:
+        """Qwen3-VL's pixel budget counts every frame of the clip (t x h x w)."""
+        px = self.image_size * self.image_size * n_frames
+        return dict(do_rescale=False, size={"shortest_edge": px, "longest_edge": px})
+
     def model_inputs(self, frames: Tensor, text: list[str], audio: Tensor | None) -> dict:
         t, v = frames.shape[1], frames.shape[2]
         meta = [VideoMetadata(total_num_frames=t, fps=self.fps, frames_indices=list(range(t)))] * (
@@ -74,6 +79,6 @@ class Qwen3VideoBackbone(HFVideoBackbone):
                 videos=self.clips(frames),
                 padding=True,
                 return_tensors="pt",
-                videos_kwargs={**self.video_kwargs(), "do_sample_frames": False, "video_metadata": meta},
+                videos_kwargs={**self.video_kwargs(t), "do_sample_frames": False, "video_metadata": meta},
             )
         )

@@ -85,6 +85,11 @@ class SmolVLMBackbone(HFVideoBackbone):
             pad_token_id=tok.pad_token_id,
         )
 
+    def vision_tokens(self, inputs: dict, b: int, v: int) -> list[Tensor]:
+        out = self.model.get_image_features(inputs["pixel_values"], inputs.get("pixel_attention_mask"))
+        per_image = out.pooler_output  # (B * V * T, image_seq_len, hidden), sample-major
+        return [x.reshape(-1, x.shape[-1]) for x in per_image.reshape(b, -1, *per_image.shape[-2:])]
+
     def model_inputs(self, frames: Tensor, text: list[str], audio: Tensor | None) -> dict:
         b, t, v = frames.shape[:3]
         images = [[frames[i, k, j].float().cpu() for j in range(v) for k in range(t)] for i in range(b)]
