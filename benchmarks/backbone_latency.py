@@ -108,9 +108,8 @@ def _features(image: int):
     return inp, {"action": PolicyFeature(FeatureType.ACTION, (17,))}
 
 
-def _real_size_policy(name: str, image: int, dtype: str):
+def _real_size_policy(name: str, image: int, dtype: str, device: str):
     """A Neon policy whose backbone is a random-initialised model of the real architecture."""
-    import torch
 
     from lerobot_policy_neon.configuration_neon import NeonConfig
     from lerobot_policy_neon.model.backbones import _hf_family_class
@@ -122,7 +121,7 @@ def _real_size_policy(name: str, image: int, dtype: str):
     cfg = NeonConfig(
         backbone=cls.tiny_id,
         image_size=image,
-        device="cuda",
+        device=device,
         backbone_dtype=dtype,
         input_features=inp,
         output_features=out,
@@ -133,7 +132,7 @@ def _real_size_policy(name: str, image: int, dtype: str):
         policy = NeonPolicy(cfg)
     finally:
         cls.tiny_config = staticmethod(tiny_cfg)
-    return policy.to("cuda", dtype=torch.float32).eval(), cfg
+    return policy.to(device).eval(), cfg  # backbone stays bf16, the decoder fp32
 
 
 def _scaled(config, text: dict, vision: dict):
@@ -144,15 +143,14 @@ def _scaled(config, text: dict, vision: dict):
     return config
 
 
-def measure_one(key: str, runs: int, real_size: bool) -> dict:
+def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda") -> dict:
     import torch
 
     torch.set_num_threads(2)
-    device = "cuda" if real_size else "cpu"
+    device = device if real_size else "cpu"
     if real_size:
         image = 224
-        policy, cfg = _real_size_policy(key, image, "bfloat16")
-        policy.backbone.to(torch.bfloat16)
+        policy, cfg = _real_size_policy(key, image, "bfloat16", device)
     else:
         from lerobot_policy_neon.configuration_neon import NeonConfig
         from lerobot_policy_neon.modeling_neon import NeonPolicy
@@ -198,7 +196,9 @@ def measure_one(key: str, runs: int, real_size: bool) -> dict:
         "encode_ms_p50": round(1e3 * statistics.median(enc[2:]), 1),
         "predict_chunk_ms_p50": round(1e3 * statistics.median(full[2:]), 1),
         "peak_mem_mb": round(peak),
-        "device": torch.cuda.get_device_name() if device == "cuda" else "cpu (2 threads)",
+        "device": torch.cuda.get_device_name()
+        if device == "cuda"
+        else f"cpu ({torch.get_num_threads()} threads)",
     }
 
 
@@ -206,16 +206,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--real-size", action="store_true", help="random-initialised real sizes on a CUDA GPU")
+    ap.add_argument("--device", default="cuda", help="--real-size only: cpu for a (slow) dry run of the path")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(measure_one(args.one, args.runs, args.real_size)))
+        print(json.dumps(measure_one(args.one, args.runs, args.real_size, args.device)))
         return
     keys = list(REAL) if args.real_size else list(TWINS)
     rows = []
     for key in keys:
         cmd = [sys.executable, __file__, "--one", key, "--runs", str(args.runs)]
-        cmd += ["--real-size"] if args.real_size else []
+        cmd += ["--real-size", "--device", args.device] if args.real_size else []
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             print(f"{key}: failed\n{proc.stderr[-2000:]}", file=sys.stderr)
