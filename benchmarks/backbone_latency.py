@@ -138,6 +138,8 @@ def _real_size_policy(name: str, image: int, dtype: str, device: str):
 def _scaled(config, text: dict, vision: dict):
     for k, v in text.items():
         setattr(config.text_config, k, v)
+    if getattr(config.text_config, "layer_types", None) is not None:  # one entry per decoder layer
+        config.text_config.layer_types = ["full_attention"] * text["num_hidden_layers"]
     for k, v in vision.items():
         setattr(config.vision_config, k, v)
     return config
