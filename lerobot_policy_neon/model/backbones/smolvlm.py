@@ -19,6 +19,7 @@ from transformers import (
 from transformers.models.smolvlm.video_processing_smolvlm import SmolVLMVideoProcessor
 
 from .hf_base import HFVideoBackbone
+from .qwen2_5_vl import tiny_text_config
 from .tiny_tokenizer import build_char_tokenizer
 
 SPECIAL = [
@@ -58,17 +59,9 @@ class SmolVLMBackbone(HFVideoBackbone):
     @staticmethod
     def tiny_config(processor):
         tok = processor.tokenizer
-        text = dict(
-            model_type="llama",
-            vocab_size=len(tok),
-            hidden_size=64,
-            intermediate_size=128,
-            num_hidden_layers=4,
-            num_attention_heads=4,
-            num_key_value_heads=2,
-            max_position_embeddings=4096,
-            pad_token_id=tok.pad_token_id,
-        )
+        text = tiny_text_config(
+            tok, model_type="llama"
+        )  # the same 4-layer, 64-wide decoder as the Qwen twins
         vision = dict(
             hidden_size=32,
             intermediate_size=64,
