@@ -28,6 +28,19 @@ def main(argv: list[str] | None = None) -> int:
     conv.add_argument(
         "--control-mode", default="arms_only", choices=["arms_only", "upper_body", "whole_body"]
     )
+    chk = data_sub.add_parser("check", help="the pre-training checklist (LeRobot v3 or GR00T v2 layout)")
+    chk.add_argument("root", help="dataset folder")
+    chk.add_argument("--no-decode", action="store_true", help="skip decoding every video frame")
+    chk.add_argument("--json", default=None, help="also write the report here")
+    groot = sub.add_parser("groot", help="GR00T interchange (LeRobot v2.1 + meta/modality.json)")
+    groot_sub = groot.add_subparsers(dest="groot_command", required=True)
+    gexp = groot_sub.add_parser("export", help="LeRobot v3 -> GR00T-flavoured LeRobot v2.1")
+    gexp.add_argument("src")
+    gexp.add_argument("out")
+    gexp.add_argument("--vcodec", default="h264", help="codec of the per-episode mp4 files")
+    gimp = groot_sub.add_parser("import", help="GR00T LeRobot v2.x -> LeRobot v3")
+    gimp.add_argument("src")
+    gimp.add_argument("out")
     card = sub.add_parser("card", help="write a Neon model card (README.md) for a local checkpoint")
     card.add_argument("checkpoint", help="a .../pretrained_model folder")
     card.add_argument("--eval-info", default=None, help="an eval_info.json to report (default: next to it)")
@@ -99,6 +112,26 @@ def main(argv: list[str] | None = None) -> int:
         out.write_text(checkpoint_card(args.checkpoint, args.eval_info))
         print(f"model card: {out}")
         return 0
+    if args.command == "groot":
+        if args.groot_command == "export":
+            from .groot.export import export_groot
+
+            r = export_groot(args.src, args.out, args.vcodec)
+        else:
+            from .groot.importer import import_groot
+
+            r = import_groot(args.src, args.out)
+        print(json.dumps({k: v for k, v in r.items() if not k.endswith("names")}, indent=2))
+        return 0
+    if args.command == "data" and args.data_command == "check":
+        from .data.checks import check_dataset, print_report
+
+        report = check_dataset(args.root, decode_videos=not args.no_decode)
+        print_report(report)
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(report, f, indent=2)
+        return 1 if report["errors"] else 0
     if args.command == "data":
         from .data.from_unitree_g1 import convert_unitree_g1_dataset
 
