@@ -42,3 +42,24 @@ def toy_dataset_test(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("toy_test") / "toy_g1_test"
     make_toy_dataset(root, n_episodes=3, episode_len=30, image_size=64, seed=1, repo_id="neon/toy_g1_test")
     return root
+
+
+GR1_GROOT = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "gr1_pick_n_place_groot_v2"
+
+
+@pytest.fixture(scope="session")
+def gr1_groot() -> Path:
+    """The real GR00T sample (GR-1 humanoid, 5 episodes) from ../shared, read-only."""
+    if not (GR1_GROOT / "meta" / "modality.json").is_file():
+        pytest.skip(f"the GR00T sample dataset is not at {GR1_GROOT}")
+    return GR1_GROOT
+
+
+@pytest.fixture(scope="session")
+def sim_reach_small(tmp_path_factory) -> Path:
+    """Three scripted-expert reach episodes from the sim, as LeRobot v3 (64 px)."""
+    from lerobot_policy_neon.sim.record import record_expert
+
+    root = tmp_path_factory.mktemp("sim") / "sim_reach_small"
+    record_expert(root, "reach", 3, image_size=64, seed=0, progress=False)
+    return root

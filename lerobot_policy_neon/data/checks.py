@@ -260,8 +260,10 @@ class DatasetChecker:
         shared = [(s_names.index(n), a_names.index(n)) for n in a_names if n in s_names]
         if not shared:
             return
-        s = _stack(rows["observation.state"])[:, [i for i, _ in shared]]
-        a = _stack(rows["action"])[:, [j for _, j in shared]]
+        s_all, a_all = _stack(rows["observation.state"]), _stack(rows["action"])
+        if s_all.shape[1] != len(s_names) or a_all.shape[1] != len(a_names):
+            return  # a width error is already reported; names cannot be matched to columns
+        s, a = s_all[:, [i for i, _ in shared]], a_all[:, [j for _, j in shared]]
         if not (np.isfinite(s).all() and np.isfinite(a).all()):
             return
         # Convention: absolute targets sit near the state; deltas sit near zero.
