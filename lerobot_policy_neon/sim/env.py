@@ -7,6 +7,8 @@ frame). Action: the control mode's named targets (rad) and commands (m/s, rad/s)
 
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -14,6 +16,7 @@ import numpy as np
 from ..g1.embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, JOINTS, STAND_POSE, action_names, limits
 from .model import G1Indices, build_model
 from .tasks import READY, make_task
+from .variations import ModelDefaults, apply_to_model, apply_to_scene, load_ranges, sample
 
 FALL_HEIGHT = 0.55  # pelvis below this (m) = a fall, in whole_body mode
 
@@ -41,6 +44,7 @@ class NeonG1Env(gym.Env):
         eef_state: bool = False,
         render_size: int = 256,
         render_mode: str = "rgb_array",
+        variations=None,
     ):
         self.task_obj = make_task(task)
         if control_mode == "whole_body" and not self.task_obj.whole_body_ok:
@@ -76,7 +80,12 @@ class NeonG1Env(gym.Env):
         if eef_state:
             obs["eef_state"] = gym.spaces.Box(-np.inf, np.inf, (14,), np.float32)
         self.observation_space = gym.spaces.Dict(obs)
+        self.variation_ranges = load_ranges(variations) if variations is not None else None
+        self.variation: dict | None = None  # the values the last reset applied
+        self._model_defaults: ModelDefaults | None = None
         self._renderers: dict[int, mujoco.Renderer] = {}
+        if self.variation_ranges is not None:
+            self._private_model()
         self._ready_q = self._solve_ready_pose()
         self._joint_act = {j.key: self.ix.act[i] for i, j in enumerate(JOINTS)}
         self._joint_q = {j.key: self.ix.qpos[i] for i, j in enumerate(JOINTS)}
@@ -84,6 +93,14 @@ class NeonG1Env(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        variation = (options or {}).get("variation")
+        if variation is not None or self.variation_ranges is not None:
+            # one draw either way, so a replay with the recorded values sees the same task placement
+            vrng = np.random.default_rng(self.np_random.integers(2**63))
+            if variation is None:
+                variation = sample(self.variation_ranges, vrng)
+        if variation is not None:
+            self._vary_looks(variation)
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[self.ix.qpos] = self._ready_q + self.np_random.normal(0.0, 0.03, size=29) * self._arm_mask()
@@ -91,6 +108,9 @@ class NeonG1Env(gym.Env):
             d.qpos[self.ix.free_qpos : self.ix.free_qpos + 7] = [0, 0, 0.79, 1, 0, 0, 0]
         d.ctrl[self.ix.act] = d.qpos[self.ix.qpos]
         self.task_description = self.task_obj.reset(m, d, self.np_random)
+        if variation is not None:
+            apply_to_scene(m, d, self.task_obj, variation)
+        self.variation = variation
         mujoco.mj_forward(m, d)
         self._steps = 0
         return self._obs(), self._info(False)
@@ -122,6 +142,18 @@ class NeonG1Env(gym.Env):
         self._renderers.clear()
 
     # ------------------------------------------------------------------ helpers
+    def _private_model(self) -> None:
+        """build_model is cached and shared between envs: vary a private copy."""
+        if self._model_defaults is None:
+            self.model = copy.deepcopy(self.model)
+            self.data = mujoco.MjData(self.model)
+            self.close()
+            self._model_defaults = ModelDefaults(self.model)
+
+    def _vary_looks(self, variation: dict) -> None:
+        self._private_model()
+        apply_to_model(self.model, self._model_defaults, variation)
+
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (len(self.names),):

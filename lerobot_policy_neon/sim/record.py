@@ -49,6 +49,21 @@ def frame_from_obs(obs: dict, action: np.ndarray, task: str) -> dict:
     return frame
 
 
+def expert_episode(env, expert, seed: int, options: dict | None = None) -> tuple[list[dict], bool]:
+    """One scripted-expert episode from `env.reset(seed)`: LeRobot frames and the success flag."""
+    obs, _ = env.reset(seed=seed, options=options)
+    expert.reset(env.data)
+    frames, success = [], False
+    for _ in range(env.task_obj.max_steps):
+        action = expert.act(env.data, env.task_obj)
+        frames.append(frame_from_obs(obs, action, env.task_description))
+        obs, _, terminated, _, info = env.step(action)
+        success = info["is_success"]
+        if terminated:
+            break
+    return frames, success
+
+
 def record_expert(
     root: str | Path,
     task: str,
@@ -84,17 +99,8 @@ def record_expert(
     seed_i = seed
     bar = tqdm(total=n_episodes, desc=f"recording {task}", disable=not progress)
     while kept < n_episodes:
-        obs, _ = env.reset(seed=seed_i)
+        frames, success = expert_episode(env, expert, seed_i)
         seed_i += 1
-        expert.reset(env.data)
-        frames, success = [], False
-        for _ in range(env.task_obj.max_steps):
-            action = expert.act(env.data, env.task_obj)
-            frames.append(frame_from_obs(obs, action, env.task_description))
-            obs, _, terminated, _, info = env.step(action)
-            success = info["is_success"]
-            if terminated:
-                break
         if success or not only_successes:
             for f in frames:
                 ds.add_frame(f)

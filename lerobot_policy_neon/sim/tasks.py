@@ -71,6 +71,18 @@ class Task:
     def info(self) -> dict:
         return {}
 
+    def _say(self, rng, **kw) -> str:
+        """Pick an instruction template (kept in `self.template` for provenance) and fill it."""
+        self.template = str(rng.choice(self.templates))
+        return self.template.format(**kw)
+
+    def objects(self) -> tuple[str, ...]:
+        """Free bodies the task uses (the others may be placed as distractors)."""
+        return ()
+
+    def shift(self, d: np.ndarray) -> None:
+        """Move the task's targets with a workspace shift `d` (m, world frame)."""
+
 
 def _hand(data, side: str) -> np.ndarray:
     return data.site(f"{side}_hand").xpos.copy()
@@ -98,7 +110,7 @@ class Reach(Task):
         )
         set_mocap(model, data, "marker", self.target)
         set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
-        return str(rng.choice(self.templates)).format(hand=self.hand)
+        return self._say(rng, hand=self.hand)
 
     def success(self, model, data):
         return bool(np.linalg.norm(_hand(data, self.hand) - self.target) < 0.05)
@@ -108,6 +120,9 @@ class Reach(Task):
 
     def info(self):
         return {"hand": self.hand, "target": self.target.tolist()}
+
+    def shift(self, d):
+        self.target = self.target + d
 
 
 class Push(Task):
@@ -132,7 +147,7 @@ class Push(Task):
         self._place_goal(model, data, rng, start)
         set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
         self.hand = "left" if start[1] >= 0 else "right"
-        return str(rng.choice(self.templates))
+        return self._say(rng)
 
     def _block(self, data):
         return data.body(self.block).xpos.copy()
@@ -148,7 +163,8 @@ class Push(Task):
         if the block slips off the fingertips, back off and approach again."""
         b, hand = self._block(data), _hand(data, self.hand)
         z = TABLE_TOP + PALM_HALF_HEIGHT + 0.004  # palm just clears the table top
-        reach = BLOCK_HALF + PALM_HALF[0]  # block centre to palm centre when the fingertips touch it
+        half = model.geom_size[model.body(self.block).geomadr[0]][0]  # randomised sizes differ
+        reach = half + PALM_HALF[0]  # block centre to palm centre when the fingertips touch it
         behind = np.array([b[0] - reach - 0.02, b[1], z])
         if self.phase == 2 and abs(hand[1] - b[1]) > 0.015:
             self.phase = 0
@@ -161,6 +177,12 @@ class Push(Task):
 
     def info(self):
         return {"goal": self.goal.tolist()}
+
+    def objects(self):
+        return (self.block,)
+
+    def shift(self, d):
+        self.goal = self.goal + d
 
 
 class PushColor(Push):
@@ -198,7 +220,7 @@ class PushColor(Push):
             if start[1] > 0.05
             else ("right" if start[1] < -0.05 else str(rng.choice(["left", "right"])))
         )
-        return str(rng.choice(self.templates)).format(color=self.color)
+        return self._say(rng, color=self.color)
 
     def crossed(self, data, block) -> bool:
         return bool(data.body(block).xpos[0] > self.line_x - 0.03)
@@ -209,6 +231,13 @@ class PushColor(Push):
 
     def info(self):
         return {"color": self.color, "line_x": self.line_x}
+
+    def objects(self):
+        return tuple(f"block_{c}" for c in COLORS)
+
+    def shift(self, d):
+        self.goal = self.goal + d
+        self.line_x += float(d[0])
 
 
 class LiftBox(Task):
@@ -228,15 +257,22 @@ class LiftBox(Task):
         set_free_body(model, data, "box", self.start, (np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)))
         set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
         set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
-        return str(rng.choice(self.templates))
+        return self._say(rng)
 
     def success(self, model, data):
-        return bool(data.body("box").xpos[2] - BOX_HALF[2] > TABLE_TOP + 0.06)
+        return bool(data.body("box").xpos[2] - model.geom("box").size[2] > TABLE_TOP + 0.06)
+
+    def objects(self):
+        return ("box",)
+
+    def shift(self, d):
+        self.start = self.start + d
 
     def plan(self, model, data):
         c = data.body("box").xpos.copy()
         lh, rh = _hand(data, "left"), _hand(data, "right")
-        side = BOX_HALF[1] + PALM_HALF[1]
+        box_half = model.geom("box").size  # randomised sizes differ from BOX_HALF
+        side = box_half[1] + PALM_HALF[1]
         open_, squeeze = side + 0.06, side - 0.015
         phases = [
             (c + [0, open_, 0.10], c + [0, -open_, 0.10]),
@@ -253,7 +289,7 @@ class LiftBox(Task):
                 if self._squeeze_steps > 4:
                     self.phase = 3
             return Waypoints(left=lt, right=rt)
-        lift = np.array([self.start[0], self.start[1], TABLE_TOP + BOX_HALF[2] + 0.14])
+        lift = np.array([self.start[0], self.start[1], TABLE_TOP + box_half[2] + 0.14])
         return Waypoints(left=lift + [0, squeeze, 0], right=lift + [0, -squeeze, 0])
 
 
@@ -270,7 +306,7 @@ class WalkTo(Task):
         dist, ang = rng.uniform(1.0, 1.8), rng.uniform(-0.45, 0.45)
         self.target = np.array([dist * np.cos(ang), dist * np.sin(ang), 0.002])
         set_mocap(model, data, "goal", self.target)
-        return str(rng.choice(self.templates))
+        return self._say(rng)
 
     def _pelvis(self, data):
         return data.body("pelvis").xpos.copy()

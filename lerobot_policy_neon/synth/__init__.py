@@ -1,0 +1,1 @@
+"""Synthetic data engine: randomised generation, inverse-dynamics labels, physics filtering."""
