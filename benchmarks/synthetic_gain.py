@@ -38,14 +38,8 @@ from lerobot_policy_neon.synth.generate import generate  # noqa: E402
 from lerobot_policy_neon.synth.idm import label_dataset, train_idm  # noqa: E402
 from lerobot_policy_neon.synth.validate import validate  # noqa: E402
 
-VARIATIONS = {
-    "object_color_jitter": 0.1,
-    "workspace_shift": [0.02, 0.03],
-    "distractors": [0, 2],
-    "table_colors": [[0.55, 0.42, 0.3], [0.3, 0.3, 0.35], [0.62, 0.62, 0.58], [0.35, 0.45, 0.35]],
-    "light_intensity": [0.7, 1.3],
-    "camera_tilt_deg": 2.0,
-}
+SPEC = Path(__file__).resolve().parents[1] / "configs" / "synth" / "push_varied.yaml"
+VARIATIONS = yaml.safe_load(SPEC.read_text())["variations"]  # the shipped spec's variations
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from .synth import cli as synth_cli
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="neon", description="Neon: a G1 VLA policy plugin for LeRobot")
@@ -41,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     gimp = groot_sub.add_parser("import", help="GR00T LeRobot v2.x -> LeRobot v3")
     gimp.add_argument("src")
     gimp.add_argument("out")
+    synth_cli.add_parser(sub)
     card = sub.add_parser("card", help="write a Neon model card (README.md) for a local checkpoint")
     card.add_argument("checkpoint", help="a .../pretrained_model folder")
     card.add_argument("--eval-info", default=None, help="an eval_info.json to report (default: next to it)")
@@ -112,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         out.write_text(checkpoint_card(args.checkpoint, args.eval_info))
         print(f"model card: {out}")
         return 0
+    if args.command == "synth":
+        return synth_cli.run(args)
     if args.command == "groot":
         if args.groot_command == "export":
             from .groot.export import export_groot

@@ -32,3 +32,5 @@ def test_examples_run_as_written(tmp_path):
     assert list((tmp_path / "ol").glob("*.png"))
     printed = run("serve_and_client.py", f"--policy.path={ckpt}", "--steps=20")
     assert "client errors=0" in printed
+    printed = run("groot_export.py", f"--dataset.root={out / 'data'}", f"--out={tmp_path / 'groot'}")
+    assert "0 errors" in printed and "keeps every state/action value: True" in printed
