@@ -309,3 +309,21 @@ def test_idm_labels_beat_the_constant_baseline_and_label_videos(generated, tmp_p
     assert np.isfinite(
         np.stack(DatasetLayout(tmp_path / "vid").episode_rows(0)["observation.state"].to_numpy())
     ).all()
+
+
+def test_generate_with_a_policy_instead_of_the_expert(tmp_path):
+    from serving_helpers import save_tiny_checkpoint
+
+    ckpt = save_tiny_checkpoint(tmp_path / "ckpt")
+    spec = _spec(
+        tmp_path, name="pol", tasks=[{"task": "reach", "episodes": 1}], policy=str(ckpt), keep_failures=True
+    )
+    out = tmp_path / "pol"
+    r = generate(spec, out, progress=False)
+    prov = read_provenance(out)
+    assert r["episodes"] == 1 and prov[0]["generator"].endswith(f"/policy:{ckpt}")
+    assert (
+        prov[0]["steps"] == NeonG1Env(task="reach").task_obj.max_steps
+    )  # an untrained policy never succeeds
+    with pytest.raises(ValueError, match="not a checkpoint folder"):
+        spec_from_dict({"name": "x", "tasks": [{"task": "reach", "episodes": 1}], "policy": str(tmp_path)})

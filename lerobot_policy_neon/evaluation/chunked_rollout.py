@@ -25,7 +25,8 @@ class Rollout:
     success: bool = False
 
 
-def _observation(obs: dict, task: str, windows: dict[str, FrameWindow]) -> dict:
+def observation_batch(obs: dict, task: str, windows: dict[str, FrameWindow]) -> dict:
+    """A gym observation as the policy's batch of one, each camera pushed through its frame window."""
     batch = preprocess_observation({k: v for k, v in obs.items() if k in ("pixels", "agent_pos")})
     for key, window in windows.items():
         batch[key] = window.push(batch[key])
@@ -55,7 +56,7 @@ def rollout_episode(policy, pre, post, env, seed: int, *, delay: int, horizon: i
     executed, boundaries, info = [], [], {"is_success": False}
     chunk, actions, pending, i = None, None, None, 0
     for _ in range(env.task_obj.max_steps):
-        batch = _observation(obs, env.task_description, windows)
+        batch = observation_batch(obs, env.task_description, windows)
         if chunk is None:
             chunk, actions = infer(batch, None)
         elif i == horizon - delay:  # the next chunk's inference starts now and lands `delay` steps later

@@ -85,3 +85,16 @@ class ScriptedExpert:
         p, mat, r = data.body("pelvis").xpos, data.body("pelvis").xmat.reshape(3, 3), READY[side]
         xy = mat @ np.array([r[0], r[1], 0.0])
         return np.array([p[0] + xy[0], p[1] + xy[1], r[2]])
+
+
+class ExpertActor:
+    """The scripted expert behind the actor interface episode recorders use: reset(env), act(env, obs)."""
+
+    def __init__(self, env):
+        self.expert = ScriptedExpert(env.model, env.control_mode, 1.0 / env.metadata["render_fps"])
+
+    def reset(self, env) -> None:
+        self.expert.reset(env.data)
+
+    def act(self, env, obs) -> np.ndarray:
+        return self.expert.act(env.data, env.task_obj)

@@ -49,13 +49,14 @@ def frame_from_obs(obs: dict, action: np.ndarray, task: str) -> dict:
     return frame
 
 
-def expert_episode(env, expert, seed: int, options: dict | None = None) -> tuple[list[dict], bool]:
-    """One scripted-expert episode from `env.reset(seed)`: LeRobot frames and the success flag."""
+def actor_episode(env, actor, seed: int, options: dict | None = None) -> tuple[list[dict], bool]:
+    """One episode from `env.reset(seed)` driven by `actor` (reset(env), act(env, obs)):
+    LeRobot frames and the success flag."""
     obs, _ = env.reset(seed=seed, options=options)
-    expert.reset(env.data)
+    actor.reset(env)
     frames, success = [], False
     for _ in range(env.task_obj.max_steps):
-        action = expert.act(env.data, env.task_obj)
+        action = actor.act(env, obs)
         frames.append(frame_from_obs(obs, action, env.task_description))
         obs, _, terminated, _, info = env.step(action)
         success = info["is_success"]
@@ -83,10 +84,10 @@ def record_expert(
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from .env import NeonG1Env
-    from .expert import ScriptedExpert
+    from .expert import ExpertActor
 
     env = NeonG1Env(task=task, control_mode=control_mode, fps=fps, image_size=image_size, eef_state=eef_state)
-    expert = ScriptedExpert(env.model, control_mode, 1.0 / fps)
+    expert = ExpertActor(env)
     ds = LeRobotDataset.create(
         repo_id=repo_id or f"neon/sim_{task}",
         fps=fps,
@@ -99,7 +100,7 @@ def record_expert(
     seed_i = seed
     bar = tqdm(total=n_episodes, desc=f"recording {task}", disable=not progress)
     while kept < n_episodes:
-        frames, success = expert_episode(env, expert, seed_i)
+        frames, success = actor_episode(env, expert, seed_i)
         seed_i += 1
         if success or not only_successes:
             for f in frames:

@@ -1,4 +1,5 @@
-"""`neon synth generate spec.yaml --out <dataset>`: the scripted expert in randomised scenes.
+"""`neon synth generate spec.yaml --out <dataset>`: the scripted expert (or a checkpoint given as
+the spec's `policy`) in randomised scenes.
 
 Work is split into parts of `episodes_per_part` episode slots per task. Each part is a complete
 LeRobot dataset written to a temporary folder and renamed when done, so an interrupted run resumes
@@ -22,7 +23,7 @@ from tqdm import tqdm
 
 from .spec import SynthSpec, load_spec
 
-GENERATOR = f"lerobot_policy_neon {version('lerobot_policy_neon')} synth/expert"
+GENERATOR = f"lerobot_policy_neon {version('lerobot_policy_neon')} synth"
 
 
 def slot_seed(spec_seed: int, task: str, slot: int, attempt: int) -> int:
@@ -48,8 +49,8 @@ def _generate_part(args) -> dict:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from ..sim.env import NeonG1Env
-    from ..sim.expert import ScriptedExpert
-    from ..sim.record import dataset_features, expert_episode
+    from ..sim.expert import ExpertActor
+    from ..sim.record import actor_episode, dataset_features
     from .spec import spec_from_dict
 
     spec = spec_from_dict(spec_dict)
@@ -64,7 +65,12 @@ def _generate_part(args) -> dict:
     )
     if tspec.templates:
         env.task_obj.templates = tuple(tspec.templates)
-    expert = ScriptedExpert(env.model, spec.control_mode, 1.0 / spec.fps)
+    if spec.policy:
+        from .actors import PolicyActor
+
+        actor = PolicyActor(spec.policy)
+    else:
+        actor = ExpertActor(env)
     part_dir = Path(part_dir)
     tmp = part_dir.with_name(part_dir.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -80,7 +86,7 @@ def _generate_part(args) -> dict:
     for slot in range(lo, hi):
         for attempt in range(spec.max_attempts):
             seed = slot_seed(spec.seed, task, slot, attempt)
-            frames, success = expert_episode(env, expert, seed)
+            frames, success = actor_episode(env, actor, seed)
             if success or spec.keep_failures:
                 break
             failures += 1
@@ -96,7 +102,7 @@ def _generate_part(args) -> dict:
                 "seed": seed,
                 "attempt": attempt,
                 "spec_hash": spec.hash,
-                "generator": GENERATOR,
+                "generator": f"{GENERATOR}/policy:{spec.policy}" if spec.policy else f"{GENERATOR}/expert",
                 "template": env.task_obj.template,
                 "instruction": env.task_description,
                 "variation": env.variation,

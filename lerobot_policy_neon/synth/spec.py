@@ -52,6 +52,7 @@ class SynthSpec:
     keep_failures: bool = False
     max_attempts: int = 5
     episodes_per_part: int = 10
+    policy: str | None = None  # a checkpoint folder to roll instead of the scripted expert
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -115,6 +116,12 @@ def spec_from_dict(d: dict) -> SynthSpec:
                 key,
                 f"expected an integer, got {kw[key]!r}",
             )
+    if kw.get("policy") is not None:
+        _expect(
+            (Path(kw["policy"]) / "config.json").is_file(),
+            "policy",
+            f"{kw['policy']!r} is not a checkpoint folder (no config.json); omit it to use the scripted expert",
+        )
     if "cameras" in kw:
         bad = [c for c in kw["cameras"] if c not in CAMERAS]
         _expect(not bad, "cameras", f"{bad} are not sim cameras; expected some of {list(CAMERAS)}")
