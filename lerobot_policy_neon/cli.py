@@ -16,6 +16,11 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--out", default="outputs/demo", help="working folder (datasets, checkpoints, eval)")
     demo.add_argument("--steps", type=int, default=None, help="training steps (default: the demo's budget)")
     sub.add_parser(
+        "policy-server",
+        help="LeRobot's async-inference PolicyServer with neon allowed (see --help)",
+        add_help=False,
+    )
+    sub.add_parser(
         "cache-features", help="run the frozen backbone over a dataset once (see --help)", add_help=False
     )
     data = sub.add_parser("data", help="dataset tools")
@@ -115,6 +120,10 @@ def main(argv: list[str] | None = None) -> int:
         out.write_text(checkpoint_card(args.checkpoint, args.eval_info))
         print(f"model card: {out}")
         return 0
+    if args.command == "policy-server":
+        from .serving.lerobot_async import main as policy_server_main
+
+        return policy_server_main(rest)
     if args.command == "synth":
         return synth_cli.run(args)
     if args.command == "groot":
