@@ -149,6 +149,31 @@ class NeonClient:
             alpha = 1.0 - math.exp(-3.0 * max(dt, 0.0) / self.blend_s)
         return alpha * new + (1 - alpha) * old
 
+    def predict_chunk(
+        self, frames: dict[str, np.ndarray], state: np.ndarray, task: str | None = None
+    ) -> np.ndarray:
+        """One synchronous request outside the control loop (e.g. a chunk-returning policy API): push
+        the frames into the windows, ask for a chunk, return it (steps x actions, physical units).
+        Unlike `action`, errors are raised."""
+        with self._lock:
+            for cam, frame in frames.items():
+                key = cam if cam in self._windows else f"observation.images.{cam}"
+                if key not in self._windows:
+                    raise KeyError(f"camera {cam!r} is not one of the policy's {list(self._windows)}")
+                self._windows[key].append(frame)
+            window = {c: w.picked() for c, w in self._windows.items()}
+        body = {
+            "task": self.task if task is None else task,
+            "observation": {
+                **{c: [self._frame_doc(f) for f in fs] for c, fs in window.items()},
+                "observation.state": np.asarray(state, dtype=np.float64).tolist(),
+            },
+        }
+        actions = np.asarray(self._post("/predict", body)["actions"], dtype=np.float64)
+        if actions.ndim != 2 or actions.shape[1] != len(self.names) or not np.isfinite(actions).all():
+            raise ValueError(f"bad chunk from the server: shape {actions.shape}")
+        return actions
+
     # ----------------------------------------------------------------- network side
     def _needs_chunk(self, t: float) -> bool:
         with self._lock:
