@@ -95,10 +95,17 @@ class NeonConfig(PreTrainedConfig):
     # Train from a frozen-backbone feature cache (`neon cache-features`); live frames at inference.
     feature_cache: str | None = None
 
-    # Optional modalities (encoders arrive with their issues; the switches are part of the config).
+    # Optional modalities, one memory token each (model/modalities.py): `observation.eef_state` (14:
+    # both hands' xyz + wxyz in the pelvis frame) and `observation.lidar` (N x 4 points, all-zero rows
+    # are padding). A missing or dropped modality uses a learned "absent" token; one named in
+    # `required_modalities` is an error when missing.
     use_eef_state: bool = False
     use_lidar: bool = False
     use_audio: bool = False
+    eef_dropout: float = 0.1  # training: probability a sample's modality is replaced by its absent token
+    lidar_dropout: float = 0.1
+    lidar_range_m: float = 5.0  # coordinates are divided by this before the point MLP
+    required_modalities: list[str] = field(default_factory=list)  # of eef_state, lidar, audio
     # Audio for families without native audio (Qwen2.5-Omni hears through its own tower): a frozen
     # Whisper encoder ("tiny:whisper" for tests) over `observation.audio` (16 kHz mono window).
     audio_encoder: str = "openai/whisper-tiny"
@@ -134,6 +141,15 @@ class NeonConfig(PreTrainedConfig):
         _choice("head_type", self.head_type, HEAD_TYPES)
         _choice("conditioning", self.conditioning, CONDITIONING)
         _choice("backbone_dtype", self.backbone_dtype, BACKBONE_DTYPES)
+        enabled = {"eef_state": self.use_eef_state, "lidar": self.use_lidar, "audio": self.use_audio}
+        for m in self.required_modalities:
+            if m not in enabled:
+                raise ValueError(f"NeonConfig.required_modalities: {m!r} is not one of {list(enabled)}")
+            if not enabled[m]:
+                raise ValueError(f"NeonConfig.required_modalities names {m!r}, but use_{m}=False")
+        for name in ("eef_dropout", "lidar_dropout"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"NeonConfig.{name}={getattr(self, name)} must be in [0, 1)")
         _choice("audio_output", self.audio_output, ("pooled", "tokens"))
         _choice("backbone_features", self.backbone_features, ("language", "vision"))
         if self.backbone_quantization is not None:

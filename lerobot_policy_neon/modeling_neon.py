@@ -20,6 +20,7 @@ from .model.flow import FlowHead
 from .model.frame_window import FrameWindow
 from .model.golf import GolfHead
 from .model.layers import MLPEncoder
+from .model.modalities import ModalityTokens
 
 TASK = "task"
 OBS_AUDIO = "observation.audio"
@@ -56,6 +57,7 @@ class NeonPolicy(PreTrainedPolicy):
             self.audio_proj = nn.Sequential(nn.Linear(self.audio_encoder.hidden_size, d), nn.RMSNorm(d))
             # stands in for the audio tokens when a request carries no audio: fusion width never changes
             self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
+        self.modalities = ModalityTokens(config, d)
         self.head = _build_head(config)
         self.init_rtc_processor()
         self.reset()
@@ -94,9 +96,10 @@ class NeonPolicy(PreTrainedPolicy):
             memory, mask = self._add_audio(
                 self.token_proj(tokens.to(device)), mask.to(device), self._audio(batch)
             )
+            memory, mask = self._add_modalities(memory, mask, batch)
         else:
             frames, state, text = self._inputs(batch, live=False)
-            memory, mask = self._memory(frames, text, self._audio(batch))
+            memory, mask = self._memory(frames, text, self._audio(batch), batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
         per_sample = self.head.loss(
@@ -121,7 +124,7 @@ class NeonPolicy(PreTrainedPolicy):
         `inference_delay` (steps that execute while this call runs), the new chunk continues the
         old one: real-time chunking."""
         frames, state, text = self._inputs(batch, live=self._is_live(batch))
-        memory, mask = self._memory(frames, text, self._audio(batch))
+        memory, mask = self._memory(frames, text, self._audio(batch), batch)
         return self._sample(
             memory,
             mask,
@@ -136,7 +139,7 @@ class NeonPolicy(PreTrainedPolicy):
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         frames, state, text = self._inputs(batch, live=True)  # every call feeds the frame history
         if not self._action_queue:
-            memory, mask = self._memory(frames, text, self._audio(batch))
+            memory, mask = self._memory(frames, text, self._audio(batch), batch)
             chunk = self._sample(memory, mask, state)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
@@ -199,12 +202,26 @@ class NeonPolicy(PreTrainedPolicy):
             return audio[None]
         return audio[:, -1] if audio.ndim == 3 else audio  # (B, T, samples) windows: the current one
 
-    def _memory(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    def _memory(
+        self, frames: Tensor, text: list[str], audio: Tensor | None = None, batch: dict | None = None
+    ) -> tuple[Tensor, Tensor]:
         if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
             self.backbone = build_backbone(self.config, _saved_processor_dir(self.config))
             self.backbone.to(self.token_proj[0].weight.device)
+        if self.config.use_audio and audio is None and "audio" in self.config.required_modalities:
+            raise KeyError(
+                f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
+            )
         tokens, mask = self.backbone(frames, text, audio if self.native_audio else None)
-        return self._add_audio(self.token_proj(tokens.float()), mask, audio)
+        memory, mask = self._add_audio(self.token_proj(tokens.float()), mask, audio)
+        return self._add_modalities(memory, mask, batch or {})
+
+    def _add_modalities(self, memory: Tensor, mask: Tensor, batch: dict) -> tuple[Tensor, Tensor]:
+        """Append one token per enabled extra modality (its encoding or its absent embedding)."""
+        if not len(self.modalities):
+            return memory, mask
+        extra = self.modalities(batch, memory.shape[0], memory.device).to(memory.dtype)
+        return torch.cat([memory, extra], dim=1), torch.cat([mask, mask.new_ones(extra.shape[:2])], dim=1)
 
     def _add_audio(self, memory: Tensor, mask: Tensor, audio: Tensor | None) -> tuple[Tensor, Tensor]:
         """Append the Whisper audio tokens (or the learned 'absent' tokens) to the backbone tokens."""

@@ -66,6 +66,7 @@ class NeonTaskProcessorStep(ProcessorStep):
 
 
 OBS_AUDIO = "observation.audio"
+OBS_LIDAR = "observation.lidar"
 
 
 def make_neon_pre_post_processors(
@@ -79,6 +80,8 @@ def make_neon_pre_post_processors(
     steps = make_default_policy_processor_steps(config, dataset_stats)
     # a waveform is fed as recorded (the audio encoder makes its own log-mel features)
     steps.normalize.features.pop(OBS_AUDIO, None)
+    # LiDAR points are scaled by the encoder (lidar_range_m): all-zero padding rows must stay zero
+    steps.normalize.features.pop(OBS_LIDAR, None)
     relative = RelativeActionsProcessorStep(
         enabled=config.use_relative_actions,
         exclude_joints=list(config.relative_exclude_joints),

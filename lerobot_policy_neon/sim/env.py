@@ -1,7 +1,7 @@
 """Gymnasium env of the G1 in MuJoCo, shaped for `lerobot-eval --env.type=neon_g1`.
 
 Observation: {"pixels": {camera: uint8 HxWx3}, "agent_pos": state in control-mode order
-[, "eef_state": 14]}; the state of a locomotion command is the measured base velocity (robot
+[, "robot_state": {"eef_state": 14, "lidar": 128 x 4}]}; the state of a locomotion command is the measured base velocity (robot
 frame). Action: the control mode's named targets (rad) and commands (m/s, rad/s).
 """
 
@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 
 from ..g1.embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, JOINTS, STAND_POSE, action_names, limits
+from .lidar import HeadLidar
 from .model import G1Indices, build_model
 from .tasks import READY, make_task
 from .variations import ModelDefaults, apply_to_model, apply_to_scene, load_ranges, sample
@@ -45,6 +46,7 @@ class NeonG1Env(gym.Env):
         render_size: int = 256,
         render_mode: str = "rgb_array",
         variations=None,
+        lidar: bool = False,
     ):
         self.task_obj = make_task(task)
         if control_mode == "whole_body" and not self.task_obj.whole_body_ok:
@@ -77,8 +79,14 @@ class NeonG1Env(gym.Env):
             ),
             "agent_pos": gym.spaces.Box(-np.inf, np.inf, (len(self.names),), np.float32),
         }
+        extra = {}
         if eef_state:
-            obs["eef_state"] = gym.spaces.Box(-np.inf, np.inf, (14,), np.float32)
+            extra["eef_state"] = gym.spaces.Box(-np.inf, np.inf, (14,), np.float32)
+        self.lidar = HeadLidar(self.model) if lidar else None
+        if lidar:
+            extra["lidar"] = gym.spaces.Box(-np.inf, np.inf, (self.lidar.n, 4), np.float32)
+        if extra:  # LeRobot's preprocess_observation passes `robot_state` through as a dict
+            obs["robot_state"] = gym.spaces.Dict(extra)
         self.observation_space = gym.spaces.Dict(obs)
         self.variation_ranges = load_ranges(variations) if variations is not None else None
         self.variation: dict | None = None  # the values the last reset applied
@@ -148,6 +156,8 @@ class NeonG1Env(gym.Env):
             self.model = copy.deepcopy(self.model)
             self.data = mujoco.MjData(self.model)
             self.close()
+            if self.lidar is not None:
+                self.lidar = HeadLidar(self.model)
             self._model_defaults = ModelDefaults(self.model)
 
     def _vary_looks(self, variation: dict) -> None:
@@ -244,8 +254,13 @@ class NeonG1Env(gym.Env):
             "pixels": {c: self._render(c, self.image_size) for c in self.cameras},
             "agent_pos": self.state(),
         }
+        extra = {}
         if self.eef_state:
-            obs["eef_state"] = self.eef()
+            extra["eef_state"] = self.eef()
+        if self.lidar is not None:
+            extra["lidar"] = self.lidar.scan(self.data)
+        if extra:
+            obs["robot_state"] = extra
         return obs
 
     def _info(self, success: bool, fell: bool = False) -> dict:

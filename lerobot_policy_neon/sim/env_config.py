@@ -38,6 +38,7 @@ class NeonG1EnvConfig(EnvConfig):
     image_size: int = 128
     cameras: list[str] = field(default_factory=lambda: ["ego_view"])
     eef_state: bool = False
+    lidar: bool = False  # 128-ray head LiDAR as `observation.lidar` (128 x 4)
     episode_length: int | None = None  # None: the task's own step limit
     render_size: int = 256
     features: dict[str, PolicyFeature] = field(default_factory=dict)
@@ -62,6 +63,16 @@ class NeonG1EnvConfig(EnvConfig):
         if self.eef_state:
             self.features["eef_state"] = PolicyFeature(FeatureType.STATE, (14,))
             self.features_map["eef_state"] = "observation.eef_state"
+        if self.lidar:
+            self.features["lidar"] = PolicyFeature(FeatureType.STATE, (128, 4))
+            self.features_map["lidar"] = "observation.lidar"
+
+    def get_env_processors(self):
+        from lerobot.processor import PolicyProcessorPipeline
+
+        from .env_processor import NeonG1RobotStateStep
+
+        return PolicyProcessorPipeline(steps=[NeonG1RobotStateStep()]), PolicyProcessorPipeline(steps=[])
 
     @property
     def package_name(self) -> str:
@@ -79,6 +90,7 @@ class NeonG1EnvConfig(EnvConfig):
             "image_size": self.image_size,
             "cameras": tuple(self.cameras),
             "eef_state": self.eef_state,
+            "lidar": self.lidar,
             "render_size": self.render_size,
             "max_episode_steps": self.episode_length or TASK_STEPS[self.task],
         }

@@ -15,7 +15,11 @@ from ..g1.embodiment import action_names
 
 
 def dataset_features(
-    control_mode: str, image_size: int, cameras=("ego_view",), eef_state: bool = False
+    control_mode: str,
+    image_size: int,
+    cameras=("ego_view",),
+    eef_state: bool = False,
+    lidar_points: int = 0,
 ) -> dict:
     names = list(action_names(control_mode))
     feats = {
@@ -36,14 +40,20 @@ def dataset_features(
                 f"{s}_hand.{k}" for s in ("left", "right") for k in ("x", "y", "z", "qw", "qx", "qy", "qz")
             ],
         }
+    if lidar_points:
+        feats["observation.lidar"] = {
+            "dtype": "float32",
+            "shape": (lidar_points, 4),
+            "names": ["point", "xyzi"],
+        }
     return feats
 
 
 def frame_from_obs(obs: dict, action: np.ndarray, task: str) -> dict:
     frame = {f"observation.images.{c}": img for c, img in obs["pixels"].items()}
     frame["observation.state"] = obs["agent_pos"].astype(np.float32)
-    if "eef_state" in obs:
-        frame["observation.eef_state"] = obs["eef_state"].astype(np.float32)
+    for key, value in obs.get("robot_state", {}).items():  # eef_state, lidar
+        frame[f"observation.{key}"] = np.asarray(value, dtype=np.float32)
     frame["action"] = np.asarray(action, dtype=np.float32)
     frame["task"] = task
     return frame
@@ -76,6 +86,7 @@ def record_expert(
     seed: int = 0,
     repo_id: str | None = None,
     eef_state: bool = False,
+    lidar: bool = False,
     only_successes: bool = True,
     progress: bool = True,
 ) -> dict:
@@ -86,14 +97,18 @@ def record_expert(
     from .env import NeonG1Env
     from .expert import ExpertActor
 
-    env = NeonG1Env(task=task, control_mode=control_mode, fps=fps, image_size=image_size, eef_state=eef_state)
+    env = NeonG1Env(
+        task=task, control_mode=control_mode, fps=fps, image_size=image_size, eef_state=eef_state, lidar=lidar
+    )
     expert = ExpertActor(env)
     ds = LeRobotDataset.create(
         repo_id=repo_id or f"neon/sim_{task}",
         fps=fps,
         root=root,
         robot_type="unitree_g1",
-        features=dataset_features(control_mode, image_size, env.cameras, eef_state),
+        features=dataset_features(
+            control_mode, image_size, env.cameras, eef_state, env.lidar.n if lidar else 0
+        ),
         use_videos=True,
     )
     kept = failed = 0
