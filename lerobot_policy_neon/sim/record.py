@@ -59,20 +59,27 @@ def frame_from_obs(obs: dict, action: np.ndarray, task: str) -> dict:
     return frame
 
 
-def actor_episode(env, actor, seed: int, options: dict | None = None) -> tuple[list[dict], bool]:
+def actor_episode(
+    env, actor, seed: int, options: dict | None = None, settle_steps: int = 0
+) -> tuple[list[dict], bool]:
     """One episode from `env.reset(seed)` driven by `actor` (reset(env), act(env, obs)):
-    LeRobot frames and the success flag."""
+    LeRobot frames and the success flag. With `settle_steps`, recording goes on that many steps
+    after success, so the transitions that completed the task are followed by frames showing it
+    (an inverse dynamics model needs the frame after an action to label it)."""
     obs, _ = env.reset(seed=seed, options=options)
     actor.reset(env)
-    frames, success = [], False
-    for _ in range(env.task_obj.max_steps):
+    frames, success, extra = [], False, 0
+    for _ in range(env.task_obj.max_steps + settle_steps):
+        if not success and len(frames) >= env.task_obj.max_steps:
+            break  # out of time: settle steps only follow a success
         action = actor.act(env, obs)
         frames.append(frame_from_obs(obs, action, env.task_description))
         obs, _, terminated, _, info = env.step(action)
-        success = info["is_success"]
-        if terminated:
+        success = success or info["is_success"]
+        if info.get("fell") or (terminated and extra >= settle_steps):
             break
-    return frames, success
+        extra += terminated or success
+    return frames, success and not info.get("fell")
 
 
 def record_expert(

@@ -86,7 +86,7 @@ def _generate_part(args) -> dict:
     for slot in range(lo, hi):
         for attempt in range(spec.max_attempts):
             seed = slot_seed(spec.seed, task, slot, attempt)
-            frames, success = actor_episode(env, actor, seed)
+            frames, success = actor_episode(env, actor, seed, settle_steps=spec.settle_steps)
             if success or spec.keep_failures:
                 break
             failures += 1

@@ -53,6 +53,7 @@ class SynthSpec:
     max_attempts: int = 5
     episodes_per_part: int = 10
     policy: str | None = None  # a checkpoint folder to roll instead of the scripted expert
+    settle_steps: int = 3  # steps recorded after success (the IDM labels a step from the next frame)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -109,10 +110,10 @@ def spec_from_dict(d: dict) -> SynthSpec:
     kw = {k: v for k, v in d.items() if k not in ("tasks", "variations")}
     mode = kw.get("control_mode", "arms_only")
     _expect(mode in CONTROL_MODES, "control_mode", f"{mode!r}; expected one of {sorted(CONTROL_MODES)}")
-    for key in ("seed", "fps", "image_size", "max_attempts", "episodes_per_part"):
+    for key in ("seed", "fps", "image_size", "max_attempts", "episodes_per_part", "settle_steps"):
         if key in kw:
             _expect(
-                isinstance(kw[key], int) and kw[key] >= (0 if key == "seed" else 1),
+                isinstance(kw[key], int) and kw[key] >= (0 if key in ("seed", "settle_steps") else 1),
                 key,
                 f"expected an integer, got {kw[key]!r}",
             )
