@@ -64,22 +64,26 @@ def actor_episode(
 ) -> tuple[list[dict], bool]:
     """One episode from `env.reset(seed)` driven by `actor` (reset(env), act(env, obs)):
     LeRobot frames and the success flag. With `settle_steps`, recording goes on that many steps
-    after success, so the transitions that completed the task are followed by frames showing it
-    (an inverse dynamics model needs the frame after an action to label it)."""
+    after success, holding the last targets, so the transitions that completed the task are
+    followed by frames showing it (an inverse dynamics model needs the frame after an action to
+    label it)."""
     obs, _ = env.reset(seed=seed, options=options)
     actor.reset(env)
-    frames, success, extra = [], False, 0
+    frames, reached, extra, info, action = [], False, 0, {"is_success": False}, None
     for _ in range(env.task_obj.max_steps + settle_steps):
-        if not success and len(frames) >= env.task_obj.max_steps:
+        if not reached and len(frames) >= env.task_obj.max_steps:
             break  # out of time: settle steps only follow a success
-        action = actor.act(env, obs)
+        action = action if reached else actor.act(env, obs)  # settling holds the last targets
         frames.append(frame_from_obs(obs, action, env.task_description))
-        obs, _, terminated, _, info = env.step(action)
-        success = success or info["is_success"]
-        if info.get("fell") or (terminated and extra >= settle_steps):
+        obs, _, _, _, info = env.step(action)
+        if info.get("fell"):
             break
-        extra += terminated or success
-    return frames, success and not info.get("fell")
+        if reached or info["is_success"]:
+            if extra >= settle_steps:
+                break
+            reached, extra = True, extra + 1
+    # success is judged on the state the recording ends in (what a replay of it must reproduce)
+    return frames, bool(info["is_success"]) and not info.get("fell")
 
 
 def record_expert(
