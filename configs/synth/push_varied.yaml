@@ -19,3 +19,4 @@ variations:
 keep_failures: false
 max_attempts: 5
 episodes_per_part: 10
+settle_steps: 3
