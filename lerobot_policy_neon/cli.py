@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from .synth import cli as synth_cli
@@ -145,7 +146,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.json:
             with open(args.json, "w") as f:
                 json.dump(report, f, indent=2)
-        return 1 if report["errors"] else 0
+        # Read-only command: skip interpreter teardown, where a native library once aborted the
+        # process ("terminate called without an active exception") after the report was complete.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(1 if report["errors"] else 0)
     if args.command == "data":
         from .data.from_unitree_g1 import convert_unitree_g1_dataset
 
