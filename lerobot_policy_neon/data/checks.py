@@ -53,6 +53,7 @@ class DatasetChecker:
         self.findings: list[Finding] = []
         self.checked: Counter = Counter()
         self.leads: dict[int, int] = {}
+        self.declared_absolute: bool | None = None  # modality.json's action `absolute` flag, when uniform
 
     def add(self, severity, check, episode, key, message) -> None:
         self.findings.append(Finding(severity, check, episode, key, message))
@@ -299,7 +300,7 @@ class DatasetChecker:
             return
         counts = Counter(conventions.values())
         majority = counts.most_common(1)[0][0]
-        declared = getattr(self, "declared_absolute", None)
+        declared = self.declared_absolute
         expected = {True: "absolute", False: "relative", None: majority}[declared]
         for ep, conv in sorted(conventions.items()):
             if conv != expected:

@@ -167,11 +167,17 @@ def train_idm(
     encoder = FrameEncoder(cfg.arch, pretrained)
     eps = _load_episodes(layout, encoder, cfg, camera, progress)
     base_of = _base_map(cfg)
-    deltas = []
+    f_t, f_tk, held, interp, s_pairs = [], [], [], [], []  # per start t, raw (unnormalised) targets
     for e in eps:
-        t, _, steps_idx = _pairs(len(e.actions), gap)
-        deltas.append((e.actions[steps_idx] - base_of(e.states[t])[:, None]).reshape(-1, e.actions.shape[1]))
-    deltas, states = np.concatenate(deltas), np.concatenate([e.states for e in eps])
+        t, tk, steps_idx = _pairs(len(e.actions), gap)
+        f_t.append(e.feats[t])
+        f_tk.append(e.feats[tk])
+        chunk = e.actions[steps_idx]
+        held.append(chunk - base_of(e.states[t])[:, None])  # deltas from the state of frame t
+        interp.append(chunk - _interpolated_base(base_of(e.states[t]), base_of(e.states[tk]), gap))
+        s_pairs.append(e.states[np.stack([t, tk], 1)])
+    held, interp, s_pairs = (np.concatenate(x) for x in (held, interp, s_pairs))
+    deltas, states = held.reshape(-1, held.shape[-1]), np.concatenate([e.states for e in eps])
     cfg.stats = {
         "action_mean": deltas.mean(0).tolist(),
         "action_std": (deltas.std(0) + 1e-3).tolist(),
@@ -179,17 +185,9 @@ def train_idm(
         "state_std": (states.std(0) + 1e-3).tolist(),
     }
     norm = _Normaliser(cfg)
-    f_t, f_tk, chunks, chunks_interp, s_t = [], [], [], [], []
-    for e in eps:
-        t, tk, steps_idx = _pairs(len(e.actions), gap)
-        f_t.append(e.feats[t])
-        f_tk.append(e.feats[tk])
-        chunk = e.actions[steps_idx]
-        chunks.append(norm.action(torch.from_numpy(chunk - base_of(e.states[t])[:, None])))
-        interp = _interpolated_base(base_of(e.states[t]), base_of(e.states[tk]), gap)
-        chunks_interp.append(norm.action(torch.from_numpy(chunk - interp)))
-        s_t.append(norm.state(torch.from_numpy(e.states[np.stack([t, tk], 1)])))
-    f_t, f_tk, chunks, chunks_interp, s_t = (torch.cat(x) for x in (f_t, f_tk, chunks, chunks_interp, s_t))
+    chunks, chunks_interp = norm.action(torch.from_numpy(held)), norm.action(torch.from_numpy(interp))
+    s_t = norm.state(torch.from_numpy(s_pairs))
+    f_t, f_tk = torch.cat(f_t), torch.cat(f_tk)
     _, c, h, w = f_t.shape
     model = InverseDynamicsModel(cfg, c, h * w)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
