@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 from pathlib import Path
@@ -33,6 +32,7 @@ from lerobot_policy_neon.configuration_neon import NeonConfig  # noqa: E402
 from lerobot_policy_neon.data.feature_cache import build_feature_cache  # noqa: E402
 from lerobot_policy_neon.evaluation.chunked_rollout import rollout_episode  # noqa: E402
 from lerobot_policy_neon.evaluation.heldout import train_from_cache  # noqa: E402
+from lerobot_policy_neon.evaluation.intervals import wilson  # noqa: E402
 from lerobot_policy_neon.sim.env import NeonG1Env  # noqa: E402
 from lerobot_policy_neon.synth.generate import generate  # noqa: E402
 from lerobot_policy_neon.synth.idm import label_dataset, train_idm  # noqa: E402
@@ -40,16 +40,6 @@ from lerobot_policy_neon.synth.validate import validate  # noqa: E402
 
 SPEC = Path(__file__).resolve().parents[1] / "configs" / "synth" / "push_varied.yaml"
 VARIATIONS = yaml.safe_load(SPEC.read_text())["variations"]  # the shipped spec's variations
-
-
-def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return 0.0, 0.0
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, c - h), min(1.0, c + h)
 
 
 def _spec(path: Path, name: str, task: str, n: int, seed: int, image: int, variations: dict | None) -> Path:

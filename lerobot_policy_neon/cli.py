@@ -36,6 +36,11 @@ def main(argv: list[str] | None = None) -> int:
     conv.add_argument(
         "--control-mode", default="arms_only", choices=["arms_only", "upper_body", "whole_body"]
     )
+    eef = data_sub.add_parser(
+        "eef-stats", help="relative end-effector action statistics (for --policy.action_space=relative_eef)"
+    )
+    eef.add_argument("root", help="LeRobot v3 dataset folder (meta/stats.json gains action.relative_eef)")
+    eef.add_argument("--chunk-size", type=int, default=16, help="the policy's chunk_size")
     chk = data_sub.add_parser("check", help="the pre-training checklist (LeRobot v3 or GR00T v2 layout)")
     chk.add_argument("root", help="dataset folder")
     chk.add_argument("--no-decode", action="store_true", help="skip decoding every video frame")
@@ -151,6 +156,14 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(1 if report["errors"] else 0)
+    if args.command == "data" and args.data_command == "eef-stats":
+        from .data.eef_stats import write_relative_eef_stats
+
+        r = write_relative_eef_stats(args.root, args.chunk_size)
+        print(f"{r['frames']} frames; relative-EE action std per column:")
+        for name, std in zip(r["names"], r["stats"]["std"], strict=True):
+            print(f"  {name:<18} {std:.4f}")
+        return 0
     if args.command == "data":
         from .data.from_unitree_g1 import convert_unitree_g1_dataset
 

@@ -14,6 +14,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from .g1.embodiment import CONTROL_MODES
 
 HEAD_TYPES = ("golf", "flow")
+ACTION_SPACES = ("joint", "relative_eef")
 CONDITIONING = ("xattn", "pool")
 BACKBONE_FAMILIES = ("torchvision", "qwen2_5_vl", "qwen3_vl", "qwen2_5_omni", "smolvlm")
 QUANTIZATION = ("4bit", "8bit")
@@ -124,6 +125,10 @@ class NeonConfig(PreTrainedConfig):
     use_relative_actions: bool = False
     relative_exclude_joints: list[str] = field(default_factory=lambda: ["loco."])
     action_feature_names: list[str] | None = None
+    # "joint": the dataset's joint targets. "relative_eef": each hand's pose change relative to its
+    # previous pose (FK), back to joint targets through IK (processor_eef.py); statistics from
+    # `neon data eef-stats <dataset root>`.
+    action_space: str = "joint"
 
     # Neon's training recipe: AdamW with beta1 0.85, tight gradient clipping, warmup + cosine decay.
     optimizer_lr: float = 3e-4
@@ -194,14 +199,28 @@ class NeonConfig(PreTrainedConfig):
             )
         if self.action_feature_names is None:
             self.action_feature_names = list(CONTROL_MODES[self.control_mode])
+        _choice("action_space", self.action_space, ACTION_SPACES)
+        if self.action_space == "relative_eef" and self.use_relative_actions:
+            raise ValueError(
+                "NeonConfig.action_space='relative_eef' is already relative: set use_relative_actions=False"
+            )
 
     @property
     def action_names(self) -> tuple[str, ...]:
         return CONTROL_MODES[self.control_mode]
 
     @property
+    def model_action_names(self) -> list[str]:
+        """The columns the decoder predicts: the joint layout, or its relative-EE counterpart."""
+        if self.action_space == "relative_eef":
+            from .g1.relative_eef import relative_eef_names
+
+            return relative_eef_names(self.action_names)
+        return list(self.action_names)
+
+    @property
     def action_dim(self) -> int:
-        return len(self.action_names)
+        return len(self.model_action_names)
 
     @property
     def observation_delta_indices(self) -> list[int]:
@@ -254,8 +273,8 @@ class NeonConfig(PreTrainedConfig):
         action = self.output_features.get(ACTION)
         if action is None:
             raise ValueError(f"Neon needs the {ACTION!r} output feature")
-        if action.shape[-1] != self.action_dim:
+        if action.shape[-1] != len(self.action_names):
             raise ValueError(
-                f"control_mode={self.control_mode!r} has {self.action_dim} action dims "
+                f"control_mode={self.control_mode!r} has {len(self.action_names)} action dims "
                 f"({list(self.action_names)}), but the dataset's {ACTION!r} has shape {tuple(action.shape)}"
             )

@@ -1,6 +1,6 @@
 """Neon's pre/post-processor pipelines, built from LeRobot's own steps.
 
-pre:  rename -> batch -> relative actions -> normalize -> neon_task -> device
+pre:  rename -> batch -> relative actions (joint or end-effector) -> normalize -> neon_task -> device
 post: unnormalize -> absolute actions -> cpu
 Every step LeRobot's loaders override by name is present, so a checkpoint reloads in
 `lerobot-train --policy.path`, `lerobot-eval` and async inference.
@@ -24,8 +24,10 @@ from lerobot.processor import (
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
+from lerobot.utils.constants import ACTION
 
 from .configuration_neon import NeonConfig
+from .processor_eef import RELATIVE_EEF_STATS_KEY, AbsoluteEEFActionsStep, RelativeEEFActionsStep
 
 
 @ProcessorStepRegistry.register(name="neon_task_processor")
@@ -69,6 +71,19 @@ OBS_AUDIO = "observation.audio"
 OBS_LIDAR = "observation.lidar"
 
 
+def _with_relative_eef_action_stats(stats: dict | None) -> dict | None:
+    """The dataset's statistics with `action` replaced by those of the relative-EE action."""
+    if stats is None:
+        return None
+    if RELATIVE_EEF_STATS_KEY not in stats:
+        raise ValueError(
+            f"action_space='relative_eef' normalises with the relative-EE action statistics, but the "
+            f"dataset's stats have no {RELATIVE_EEF_STATS_KEY!r} entry: run `neon data eef-stats "
+            f"<dataset root>` on the dataset lerobot-train reads (the feature cache's dataset/ copy too)"
+        )
+    return {**stats, ACTION: stats[RELATIVE_EEF_STATS_KEY]}
+
+
 def make_neon_pre_post_processors(
     config: NeonConfig,
     dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
@@ -77,16 +92,24 @@ def make_neon_pre_post_processors(
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
+    if config.action_space == "relative_eef":
+        dataset_stats = _with_relative_eef_action_stats(dataset_stats)
     steps = make_default_policy_processor_steps(config, dataset_stats)
     # a waveform is fed as recorded (the audio encoder makes its own log-mel features)
     steps.normalize.features.pop(OBS_AUDIO, None)
     # LiDAR points are scaled by the encoder (lidar_range_m): all-zero padding rows must stay zero
     steps.normalize.features.pop(OBS_LIDAR, None)
-    relative = RelativeActionsProcessorStep(
-        enabled=config.use_relative_actions,
-        exclude_joints=list(config.relative_exclude_joints),
-        action_names=list(config.action_feature_names or config.action_names),
-    )
+    names = list(config.action_feature_names or config.action_names)
+    if config.action_space == "relative_eef":
+        relative = RelativeEEFActionsStep(enabled=True, action_names=names)
+        absolute = AbsoluteEEFActionsStep(enabled=True, relative_step=relative)
+    else:
+        relative = RelativeActionsProcessorStep(
+            enabled=config.use_relative_actions,
+            exclude_joints=list(config.relative_exclude_joints),
+            action_names=names,
+        )
+        absolute = AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative)
     pre = [
         steps.rename_observations,
         steps.add_batch_dim,
@@ -97,7 +120,7 @@ def make_neon_pre_post_processors(
     ]
     post = [
         steps.unnormalize,
-        AbsoluteActionsProcessorStep(enabled=config.use_relative_actions, relative_step=relative),
+        absolute,
         steps.to_cpu,
     ]
     return make_policy_processor_pipelines(input_steps=pre, output_steps=post)

@@ -46,7 +46,13 @@ class SmolVLMBackbone(HFVideoBackbone):
 
     @staticmethod
     def tiny_processor():
-        tok = build_char_tokenizer(SPECIAL, pad_token="<|endoftext|>", unk_token="<unk>")
+        named = {  # the attributes the real SmolVLM2 tokenizer exposes (SmolVLA reads the *_id of two)
+            "fake_image_token": "<fake_token_around_image>",
+            "image_token": "<image>",
+            "global_image_token": "<global-img>",
+            "end_of_utterance_token": "<end_of_utterance>",
+        }
+        tok = build_char_tokenizer(SPECIAL, pad_token="<|endoftext|>", unk_token="<unk>", named=named)
         size = {"longest_edge": TINY_FRAME}
         kw = dict(size=size, max_image_size=size, do_image_splitting=False)
         return SmolVLMProcessor(

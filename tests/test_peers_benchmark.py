@@ -1,0 +1,39 @@
+"""`benchmarks/peers.py --quick`: every peer trains with the real lerobot-train, evaluates with the
+real lerobot-eval in the G1 sim, and lands in the table (who wins is not asserted)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import have_pretrained_cpu_weights
+
+ROOT = Path(__file__).resolve().parents[1]
+METHODS = ["neon_golf", "neon_flow", "act", "diffusion", "smolvla"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason="the CPU preset's MobileNetV2/MiniLM weights")
+def test_peers_quick_runs_every_method_end_to_end(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "peers.py"), "--quick", "--work", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    rows = report["results"]["steps"]
+    assert sorted(rows) == sorted(METHODS)
+    for name, per_task in rows.items():
+        r = per_task["reach"]
+        assert r["steps"] == 2 and r["episodes"] == 2, name
+        assert r["ci95"][0] <= r["pc_success"] <= r["ci95"][1], name
+        assert r["trainable_params"] > 0 and r["ms_per_action"] > 0 and r["s_per_step"] > 0, name
+        assert (tmp_path / "reach" / name / "s2" / "eval" / "eval_info.json").is_file()
+    # Neon trains the decoder only; its frozen backbone is not counted as trainable
+    assert rows["neon_golf"]["reach"]["trainable_params"] < rows["act"]["reach"]["trainable_params"]
+    assert "act none (ResNet-18 from scratch)" in proc.stdout
