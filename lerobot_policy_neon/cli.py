@@ -55,6 +55,11 @@ def main(argv: list[str] | None = None) -> int:
     gimp.add_argument("src")
     gimp.add_argument("out")
     synth_cli.add_parser(sub)
+    soup = sub.add_parser("soup", help="combine datasets of several robots into one G1-layout dataset")
+    soup_sub = soup.add_subparsers(dest="soup_command", required=True)
+    sb = soup_sub.add_parser("build", help="build the dataset a recipe describes (see soup/recipe.py)")
+    sb.add_argument("recipe", help="recipe YAML")
+    sb.add_argument("--out", required=True, help="output LeRobot v3 dataset folder (must not exist)")
     card = sub.add_parser("card", help="write a Neon model card (README.md) for a local checkpoint")
     card.add_argument("checkpoint", help="a .../pretrained_model folder")
     card.add_argument("--eval-info", default=None, help="an eval_info.json to report (default: next to it)")
@@ -132,6 +137,19 @@ def main(argv: list[str] | None = None) -> int:
         return policy_server_main(rest)
     if args.command == "synth":
         return synth_cli.run(args)
+    if args.command == "soup":
+        from .soup.build import build_soup
+        from .soup.recipe import load_recipe
+
+        report = build_soup(load_recipe(args.recipe), args.out)
+        for name, r in report["sources"].items():
+            print(
+                f"{name}: {r['episodes_written']} episodes ({r['episodes_in_source']} in source), "
+                f"{r['frames_written']} frames ({100 * r['frame_share']:.0f}%), fps {r['fps']}, "
+                f"{len(r['valid_columns'])}/{len(report['columns'])} columns valid"
+            )
+        print(f"report: {args.out}/meta/soup_report.json")
+        return 0
     if args.command == "groot":
         if args.groot_command == "export":
             from .groot.export import export_groot

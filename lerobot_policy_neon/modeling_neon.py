@@ -102,8 +102,13 @@ class NeonPolicy(PreTrainedPolicy):
             memory, mask = self._memory(frames, text, self._audio(batch), batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
-        per_sample = self.head.loss(
-            memory, mask, self.proprio(state), batch[ACTION], batch.get("action_is_pad")
+        per_sample = self.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
+            memory,
+            mask,
+            self.proprio(state),
+            batch[ACTION],
+            batch.get("action_is_pad"),
+            batch.get("action_mask"),
         )
         loss = per_sample.mean() if reduction == "mean" else per_sample
         return loss, {"mse": per_sample.detach().mean().item()}

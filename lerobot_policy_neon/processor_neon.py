@@ -1,6 +1,6 @@
 """Neon's pre/post-processor pipelines, built from LeRobot's own steps.
 
-pre:  rename -> batch -> relative actions (joint or end-effector) -> normalize -> neon_task -> device
+pre:  rename -> batch -> current state -> relative actions (joint or end-effector) -> normalize -> neon_task -> device
 post: unnormalize -> absolute actions -> cpu
 Every step LeRobot's loaders override by name is present, so a checkpoint reloads in
 `lerobot-train --policy.path`, `lerobot-eval` and async inference.
@@ -24,7 +24,7 @@ from lerobot.processor import (
     make_default_policy_processor_steps,
     make_policy_processor_pipelines,
 )
-from lerobot.utils.constants import ACTION
+from lerobot.utils.constants import ACTION, OBS_STATE
 
 from .configuration_neon import NeonConfig
 from .processor_eef import RELATIVE_EEF_STATS_KEY, AbsoluteEEFActionsStep, RelativeEEFActionsStep
@@ -60,6 +60,26 @@ class NeonTaskProcessorStep(ProcessorStep):
 
     def get_config(self) -> dict[str, Any]:
         return {"task_key": self.task_key}
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        return features
+
+
+@ProcessorStepRegistry.register(name="neon_current_state")
+@dataclass
+class NeonCurrentStateStep(ProcessorStep):
+    """observation.state (B, T_obs, A) -> its current row (B, A). LeRobot 0.6.1 stacks the frame
+    window's delta indices onto every observation key; the policy and both relative action steps
+    (action - state, end-effector deltas) use the current state only."""
+
+    def __call__(self, transition: EnvTransition) -> EnvTransition:
+        obs = transition.get(TransitionKey.OBSERVATION) or {}
+        state = obs.get(OBS_STATE)
+        if state is None or state.ndim != 3:
+            return transition
+        return {**transition, TransitionKey.OBSERVATION: {**obs, OBS_STATE: state[:, -1]}}
 
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
@@ -113,6 +133,7 @@ def make_neon_pre_post_processors(
     pre = [
         steps.rename_observations,
         steps.add_batch_dim,
+        NeonCurrentStateStep(),
         relative,
         steps.normalize,
         NeonTaskProcessorStep(),

@@ -21,6 +21,8 @@ from lerobot.policies.rtc.configuration_rtc import RTCConfig
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from torch import Tensor, nn
 
+from .losses import chunk_mse
+
 TIME_SCALE = 1000.0  # flow time in [0, 1] is embedded like a diffusion step index in [0, 1000]
 
 
@@ -87,18 +89,23 @@ class FlowHead(nn.Module):
         return context, bias
 
     def loss(
-        self, memory: Tensor, memory_mask: Tensor, cond: Tensor, actions: Tensor, pad_mask: Tensor | None
+        self,
+        memory: Tensor,
+        memory_mask: Tensor,
+        cond: Tensor,
+        actions: Tensor,
+        pad_mask: Tensor | None,
+        dim_mask: Tensor | None = None,
     ) -> Tensor:
-        """Velocity-matching MSE over real (non-padded) chunk steps; per sample (B,)."""
+        """Velocity-matching MSE over real (non-padded) chunk steps and valid columns; per sample (B,)."""
         b = actions.shape[0]
         noise = torch.randn_like(actions)
         alpha, beta = self.time_beta
         t = sample_time_beta(b, actions.device, alpha=alpha, beta=beta, scale=0.999, offset=0.001)
         x_t = t[:, None, None] * noise + (1 - t[:, None, None]) * actions
         context, bias = self._context(memory, memory_mask, cond)
-        err = (self.velocity(x_t, t, context, bias, cond) - (noise - actions)).square().mean(-1)
-        valid = torch.ones_like(err) if pad_mask is None else (~pad_mask).to(err.dtype)
-        return (err * valid).sum(-1) / valid.sum(-1).clamp_min(1.0)
+        sq_err = (self.velocity(x_t, t, context, bias, cond) - (noise - actions)).square()
+        return chunk_mse(sq_err, pad_mask, dim_mask)
 
     def sample(
         self,

@@ -16,6 +16,7 @@ import torch
 from torch import Tensor, nn
 
 from .layers import CrossAttention, GolfMLP, softcap
+from .losses import chunk_mse
 from .rtc import blend_prefix
 
 
@@ -76,12 +77,16 @@ class GolfHead(nn.Module):
         return y.reshape(b, self.chunk_size, self.action_dim)
 
     def loss(
-        self, memory: Tensor, memory_mask: Tensor, cond: Tensor, actions: Tensor, pad_mask: Tensor | None
+        self,
+        memory: Tensor,
+        memory_mask: Tensor,
+        cond: Tensor,
+        actions: Tensor,
+        pad_mask: Tensor | None,
+        dim_mask: Tensor | None = None,
     ) -> Tensor:
-        """Masked MSE over real (non-padded) chunk steps; per sample (B,)."""
-        err = (self.forward(memory, memory_mask, cond) - actions).square().mean(-1)  # (B, H)
-        valid = torch.ones_like(err) if pad_mask is None else (~pad_mask).to(err.dtype)
-        return (err * valid).sum(-1) / valid.sum(-1).clamp_min(1.0)
+        """MSE over real (non-padded) chunk steps and valid columns; per sample (B,)."""
+        return chunk_mse((self.forward(memory, memory_mask, cond) - actions).square(), pad_mask, dim_mask)
 
     def sample(
         self,

@@ -138,3 +138,49 @@ def test_lerobot_train_and_eval_with_relative_eef_actions(tmp_path):
         ],
     )  # fmt: skip
     assert json.loads((tmp_path / "eval/eval_info.json").read_text())["overall"]["n_episodes"] == 1
+
+
+@pytest.mark.slow
+def test_lerobot_train_with_joint_relative_actions_and_lerobots_relative_stats(tmp_path):
+    """LeRobot's joint-space path (use_relative_actions): relative statistics from LeRobot's own
+    `lerobot-edit-dataset recompute_stats --operation.relative_action true`, then lerobot-train on
+    Neon's state history (B, n_obs_frames, A) and lerobot-eval of the checkpoint."""
+    from helpers import run_cli, tiny_train_args
+
+    from lerobot_policy_neon.sim.record import record_expert
+
+    data = tmp_path / "data"
+    record_expert(data, "push", 3, image_size=64, progress=False, repo_id="neon/rel")  # 10+ frames each
+    before = json.loads((data / "meta" / "stats.json").read_text())["action"]["mean"]
+    run_cli(
+        "lerobot-edit-dataset",
+        [
+            "--repo_id=neon/rel", f"--root={data}", f"--new_root={data}", "--operation.type=recompute_stats",
+            "--operation.overwrite=true",
+            "--operation.relative_action=true", "--operation.chunk_size=8",
+            "--operation.relative_exclude_joints=['loco.']", "--push_to_hub=false",
+        ],
+    )  # fmt: skip
+    after = json.loads((data / "meta" / "stats.json").read_text())["action"]["mean"]
+    before, after = np.array(before), np.array(after)
+    assert np.abs(after[:14] - before[:14]).max() > 0.05  # arm columns: now action - state
+    np.testing.assert_allclose(after[14:], before[14:], atol=1e-6)  # loco.* stays absolute
+    run_cli(
+        "lerobot-train",
+        tiny_train_args(data, "neon/rel", tmp_path / "train", "--policy.use_relative_actions=true", steps=4),
+    )
+    ckpt = tmp_path / "train/checkpoints/last/pretrained_model"
+    pre = json.loads((ckpt / "policy_preprocessor.json").read_text())
+    assert any(
+        s.get("registry_name") == "relative_actions_processor" and s["config"]["enabled"]
+        for s in pre["steps"]
+    )
+    run_cli(
+        "lerobot-eval",
+        [
+            f"--policy.path={ckpt}", "--env.type=neon_g1", "--env.task=push", "--env.image_size=64",
+            "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu",
+            f"--output_dir={tmp_path / 'eval'}",
+        ],
+    )  # fmt: skip
+    assert json.loads((tmp_path / "eval/eval_info.json").read_text())["overall"]["n_episodes"] == 1

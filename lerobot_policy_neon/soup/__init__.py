@@ -1,0 +1,1 @@
+"""Cross-embodiment data soup: several LeRobot datasets -> one G1-layout LeRobot v3 dataset."""
