@@ -133,3 +133,29 @@ def test_sim_records_trains_and_evaluates_with_eef_and_lidar(tmp_path):
         run_cli(
             "lerobot-eval", [a for a in args if a != "--env.lidar=true"] + [f"--output_dir={tmp_path / 'e2'}"]
         )
+
+
+@pytest.mark.slow
+def test_modalities_benchmark_quick_runs_every_variant(tmp_path):
+    """`benchmarks/modalities.py --quick`: four decoders from one cache, rolled out with their sensors."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "modalities.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--quick", "--work", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    rows = report["per_variant"]
+    assert list(rows) == ["camera_proprio", "eef", "lidar", "eef_lidar"]
+    for r in rows.values():
+        assert r["ci95"][0] <= r["pc_success"] <= r["ci95"][1]
+    # each extra encoder adds trainable parameters, so the variants really differ
+    assert rows["camera_proprio"]["trainable_params"] < rows["eef"]["trainable_params"]
+    assert rows["eef"]["trainable_params"] < rows["eef_lidar"]["trainable_params"]

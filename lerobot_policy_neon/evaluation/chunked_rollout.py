@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import torch
 from lerobot.envs.utils import preprocess_observation
 
 from ..model.frame_window import FrameWindow
@@ -26,8 +27,11 @@ class Rollout:
 
 
 def observation_batch(obs: dict, task: str, windows: dict[str, FrameWindow]) -> dict:
-    """A gym observation as the policy's batch of one, each camera pushed through its frame window."""
+    """A gym observation as the policy's batch of one, each camera pushed through its frame window;
+    the env's `robot_state` extras (eef_state, lidar) become `observation.<name>`."""
     batch = preprocess_observation({k: v for k, v in obs.items() if k in ("pixels", "agent_pos")})
+    for key, value in obs.get("robot_state", {}).items():
+        batch[f"observation.{key}"] = torch.as_tensor(value, dtype=torch.float32)[None]
     for key, window in windows.items():
         batch[key] = window.push(batch[key])
     batch["task"] = [task]
