@@ -287,8 +287,10 @@ def run(args) -> dict:
     table = methods(_tiny_smolvlm(work))
     chosen = [table[m] for m in args.methods]
     prepared = {args.tasks[0]: _prepare(args.tasks[0], args, work)}
-    pace = {}
-    if "wallclock" in args.budgets:  # seconds per step, measured once per method on the first task
+    pace = json.loads(args.pace.read_text()) if args.pace else {}
+    if (
+        "wallclock" in args.budgets and not pace
+    ):  # seconds per step, measured once per method on the first task
         data, cache, _ = prepared[args.tasks[0]]
         for m in chosen:
             out = work / "calibration" / m.name
@@ -366,6 +368,9 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=50, help="held-out sim seeds per method and task")
     ap.add_argument("--image-size", type=int, default=128)
     ap.add_argument("--work", type=Path, default=Path("outputs/peers"))
+    ap.add_argument(
+        "--pace", type=Path, default=None, help="JSON {method: seconds per step} from an earlier calibration"
+    )
     ap.add_argument("--quick", action="store_true", help="tiny configs, one task, a few steps and episodes")
     args = ap.parse_args()
     if args.quick:
