@@ -1,7 +1,8 @@
 """LeRobot processor steps for Neon's relative end-effector action space.
 
-The end-effector pair (`action_space=relative_eef`) subclasses LeRobot's relative/absolute action steps, so LeRobot's factory re-pairs them after a
-checkpoint is loaded exactly as it does for joint-space relative actions. The pre step turns the
+The pair (`action_space=relative_eef`) subclasses LeRobot's relative/absolute action steps, so
+LeRobot's factory re-pairs them after a checkpoint is loaded exactly as it does for joint-space
+relative actions. The pre step turns the
 batch's absolute joint-target chunks into relative-EE chunks (FK) and caches the state; the post
 step turns predicted relative-EE chunks back into joint targets (IK from the cached state).
 """
