@@ -26,6 +26,17 @@ from lerobot.utils.constants import OBS_STATE
 RELATIVE_EEF_STATS_KEY = "action.relative_eef"  # where `neon data eef-stats` writes its statistics
 
 
+def _per_sample(convert, state: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """Apply a numpy chunk conversion (state (A,), chunk (T, X)) -> (T, Y) to each sample of a
+    (B, T, X) chunk or (B, X) single step, returning a tensor of the action's dtype and device."""
+    chunks = action if action.ndim == 3 else action[:, None]
+    s = state.detach().cpu().double().numpy()
+    a = chunks.detach().cpu().double().numpy()
+    out = torch.as_tensor(np.stack([convert(s[b], a[b]) for b in range(len(a))]), dtype=action.dtype)
+    out = out.to(action.device)
+    return out if action.ndim == 3 else out[:, 0]
+
+
 @ProcessorStepRegistry.register("neon_relative_eef_actions")
 @dataclass
 class RelativeEEFActionsStep(RelativeActionsProcessorStep):
@@ -50,14 +61,8 @@ class RelativeEEFActionsStep(RelativeActionsProcessorStep):
         action = transition.get(TransitionKey.ACTION)
         if not self.enabled or action is None or state is None:
             return transition
-        conv = self.converter()
-        chunks = action if action.ndim == 3 else action[:, None]
-        s = state.detach().cpu().double().numpy()
-        a = chunks.detach().cpu().double().numpy()
-        rel = np.stack([conv.to_relative(s[b], a[b]) for b in range(len(a))])
-        out = torch.as_tensor(rel, dtype=action.dtype, device=action.device)
         new = transition.copy()
-        new[TransitionKey.ACTION] = out if action.ndim == 3 else out[:, 0]
+        new[TransitionKey.ACTION] = _per_sample(self.converter().to_relative, state, action)
         return new
 
     def get_config(self) -> dict[str, Any]:
@@ -85,12 +90,6 @@ class AbsoluteEEFActionsStep(AbsoluteActionsProcessorStep):
         action = transition.get(TransitionKey.ACTION)
         if action is None:
             return transition
-        conv = self.relative_step.converter()
-        chunks = action if action.ndim == 3 else action[:, None]
-        s = state.detach().cpu().double().numpy()
-        r = chunks.detach().cpu().double().numpy()
-        absolute = np.stack([conv.to_absolute(s[b], r[b]) for b in range(len(r))])
-        out = torch.as_tensor(absolute, dtype=action.dtype, device=action.device)
         new = transition.copy()
-        new[TransitionKey.ACTION] = out if action.ndim == 3 else out[:, 0]
+        new[TransitionKey.ACTION] = _per_sample(self.relative_step.converter().to_absolute, state, action)
         return new
