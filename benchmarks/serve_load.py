@@ -7,7 +7,9 @@ and sends one 224x224 JPEG frame + state per request (msgpack). First a single c
 server's own overhead per request: round trip minus the model time the server reports for that
 request (pre-processing, policy, post-processing); the in-process `predict_action_chunk` latency
 on the same observation is measured in the same run for reference. Then N clients hammer the
-server for the given time. Last line: JSON with the headline figures.
+server for the given time, each sending the whole 4-frame JPEG window as `NeonClient` does: once
+with micro-batching off (`max_batch=1`) and once with it on (`max_batch=N`), same payload.
+Last line: JSON with the headline figures.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import re
 import tempfile
 import threading
 import time
@@ -59,15 +62,63 @@ def checkpoint(backbone: str, image: int, out: str) -> str:
     return out
 
 
-def body(image: int) -> bytes:
-    img = np.random.default_rng(0).integers(0, 255, (image, image, 3), dtype=np.uint8)
-    buf = io.BytesIO()
-    Image.fromarray(img).save(buf, format="JPEG", quality=90)
-    doc = {
-        "task": "pick up the red box",
-        "observation": {CAM: {"encoding": "jpeg", "data": buf.getvalue()}, "observation.state": [0.0] * 17},
-    }
+def body(image: int, frames: int = 1) -> bytes:
+    """One JPEG frame (the server's frame window advances) or a whole window of `frames` frames."""
+    rng = np.random.default_rng(0)
+    jpegs = []
+    for _ in range(frames):
+        buf = io.BytesIO()
+        Image.fromarray(rng.integers(0, 255, (image, image, 3), dtype=np.uint8)).save(
+            buf, format="JPEG", quality=90
+        )
+        jpegs.append({"encoding": "jpeg", "data": buf.getvalue()})
+    cam = jpegs[0] if frames == 1 else jpegs
+    doc = {"task": "pick up the red box", "observation": {CAM: cam, "observation.state": [0.0] * 17}}
     return msgpack.packb(doc, use_bin_type=True)
+
+
+def load(worker: PolicyWorker, payload: bytes, clients: int, seconds: float, max_batch: int) -> dict:
+    """`clients` threads post `payload` back to back for `seconds`; latencies, errors, throughput."""
+    latencies, errors, lock = [], [], threading.Lock()
+    with ServerThread(build_app(worker, queue_size=max(8, clients), max_batch=max_batch)) as server:
+        url = f"{server.url}/predict"
+        stop_at = time.perf_counter() + seconds
+
+        def hammer():
+            with httpx.Client(headers=HEADERS, timeout=60) as c:
+                while time.perf_counter() < stop_at:
+                    t = time.perf_counter()
+                    try:
+                        ok = c.post(url, content=payload).status_code == 200
+                    except httpx.HTTPError:
+                        ok = False
+                    with lock:
+                        (latencies if ok else errors).append(time.perf_counter() - t)
+
+        threads = [threading.Thread(target=hammer) for _ in range(clients)]
+        t0 = time.perf_counter()
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+        wall = time.perf_counter() - t0
+        batches = model_batches(httpx.get(f"{server.url}/metrics").text)
+    ms = lambda xs, q: round(1e3 * float(np.quantile(xs, q)), 2) if xs else None  # noqa: E731
+    return {
+        "seconds": round(wall, 1),
+        "requests": len(latencies),
+        "errors": len(errors),
+        "latency_ms_p50": ms(latencies, 0.5),
+        "latency_ms_p99": ms(latencies, 0.99),
+        "throughput_rps": round(len(latencies) / wall, 2),
+        "mean_batch": round(sum(k * n for k, n in batches.items()) / max(1, sum(batches.values())), 2),
+    }
+
+
+def model_batches(prometheus: str) -> dict[int, int]:
+    """{batch size: forwards} from the server's neon_model_batches_total counters."""
+    found = re.findall(r'neon_model_batches_total\{size="(\d+)"\} (\d+)', prometheus)
+    return {int(k): int(n) for k, n in found}
 
 
 def main() -> None:
@@ -95,7 +146,7 @@ def main() -> None:
             policy.predict_action_chunk(batch)
             in_process.append(time.perf_counter() - t)
 
-        with ServerThread(build_app(worker, queue_size=max(8, args.clients))) as server:
+        with ServerThread(build_app(worker)) as server:
             url = f"{server.url}/predict"
             overhead, round_trip = [], []
             with httpx.Client(headers=HEADERS, timeout=60) as c:
@@ -106,28 +157,11 @@ def main() -> None:
                     round_trip.append(rt)
                     overhead.append(rt - msgpack.unpackb(r.content)["inference_ms"] / 1e3)
 
-            latencies, errors, lock = [], [], threading.Lock()
-            stop_at = time.perf_counter() + args.seconds
-
-            def hammer():
-                with httpx.Client(headers=HEADERS, timeout=60) as c:
-                    while time.perf_counter() < stop_at:
-                        t = time.perf_counter()
-                        try:
-                            r = c.post(url, content=payload)
-                            ok = r.status_code == 200
-                        except httpx.HTTPError:
-                            ok = False
-                        with lock:
-                            (latencies if ok else errors).append(time.perf_counter() - t)
-
-            threads = [threading.Thread(target=hammer) for _ in range(args.clients)]
-            t0 = time.perf_counter()
-            for th in threads:
-                th.start()
-            for th in threads:
-                th.join()
-            wall = time.perf_counter() - t0
+        window = body(args.image_size, frames=policy.config.n_obs_frames)
+        phases = {
+            "unbatched": load(worker, window, args.clients, args.seconds, max_batch=1),
+            "batched": load(worker, window, args.clients, args.seconds, max_batch=args.clients),
+        }
 
     ms = lambda xs, q: round(1e3 * float(np.quantile(xs, q)), 2)  # noqa: E731
     report = {
@@ -138,21 +172,21 @@ def main() -> None:
         "server_overhead_ms_p50": ms(overhead, 0.5),
         "server_overhead_ms_p99": ms(overhead, 0.99),
         "clients": args.clients,
-        "seconds": round(wall, 1),
-        "requests": len(latencies),
-        "errors": len(errors),
-        "latency_ms_p50": ms(latencies, 0.5) if latencies else None,
-        "latency_ms_p99": ms(latencies, 0.99) if latencies else None,
-        "throughput_rps": round(len(latencies) / wall, 2),
+        **{f"{phase}_{k}": v for phase, r in phases.items() for k, v in r.items()},
+        "batching_throughput_ratio": round(
+            phases["batched"]["throughput_rps"] / max(1e-9, phases["unbatched"]["throughput_rps"]), 2
+        ),
     }
     print(
         f"in-process predict_action_chunk p50 {report['in_process_predict_ms_p50']} ms; single-client round trip "
         f"p50 {report['single_client_round_trip_ms_p50']} ms; server overhead p50 {report['server_overhead_ms_p50']} ms"
     )
-    print(
-        f"{args.clients} clients x {report['seconds']} s: {report['requests']} requests, {report['errors']} errors, "
-        f"p50 {report['latency_ms_p50']} ms, p99 {report['latency_ms_p99']} ms, {report['throughput_rps']} req/s"
-    )
+    for phase, r in phases.items():
+        print(
+            f"{phase:9} {args.clients} clients x {r['seconds']} s (4-frame windows): {r['requests']} requests, "
+            f"{r['errors']} errors, p50 {r['latency_ms_p50']} ms, p99 {r['latency_ms_p99']} ms, "
+            f"{r['throughput_rps']} req/s, mean batch {r['mean_batch']}"
+        )
     print(json.dumps(report))
 
 

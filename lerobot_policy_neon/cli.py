@@ -83,6 +83,12 @@ def main(argv: list[str] | None = None) -> int:
     srv.add_argument("--device", default="cpu")
     srv.add_argument("--queue-size", type=int, default=8, help="requests waiting beyond this get 503")
     srv.add_argument("--max-body-mb", type=float, default=16)
+    srv.add_argument(
+        "--max-batch",
+        type=int,
+        default=8,
+        help="whole-window requests answered by one forward (1: no batching)",
+    )
     dep = sub.add_parser("deploy-sim", help="run the sim G1 through client, server and safety layer")
     dep.add_argument("--policy.path", dest="policy_path", required=True)
     dep.add_argument("--task", default="reach")
@@ -97,7 +103,14 @@ def main(argv: list[str] | None = None) -> int:
         from .serving.server import serve
 
         serve(
-            args.policy_path, args.host, args.port, args.token, args.device, args.queue_size, args.max_body_mb
+            args.policy_path,
+            args.host,
+            args.port,
+            args.token,
+            args.device,
+            args.queue_size,
+            args.max_body_mb,
+            args.max_batch,
         )
         return 0
     if args.command == "deploy-sim":

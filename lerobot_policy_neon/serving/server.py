@@ -1,7 +1,8 @@
 """`neon serve`: a Neon checkpoint behind an asyncio HTTP server (aiohttp).
 
-One model worker thread takes requests from a bounded queue (a full queue answers 503 at once);
-the event loop only parses, validates and answers. Loopback by default; a bearer token is required
+One model worker thread takes requests from a bounded queue (a full queue answers 503 at once) and
+answers the whole-window requests that queued up while it was busy with one batched forward
+(`batching.py`); the event loop only parses, validates and answers. Loopback by default; a bearer token is required
 to bind anywhere else. Malformed requests get a 4xx naming the field; pickle never crosses the wire.
 """
 
@@ -11,7 +12,6 @@ import asyncio
 import hmac
 import ipaddress
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import torch
@@ -19,6 +19,7 @@ from aiohttp import web
 
 from .. import __version__
 from ..g1.embodiment import unit_of
+from .batching import MicroBatcher
 from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
 
 LATENCY_BUCKETS_S = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
@@ -31,6 +32,7 @@ class Metrics:
     latency_sum: float = 0.0
     latency_count: int = 0
     errors: int = 0
+    batch_sizes: dict[int, int] = field(default_factory=dict)  # shared with the MicroBatcher
 
     def observe(self, path: str, status: int, seconds: float | None) -> None:
         self.requests[(path, status)] = self.requests.get((path, status), 0) + 1
@@ -55,6 +57,9 @@ class Metrics:
         lines.append(f'neon_predict_latency_seconds_bucket{{le="+Inf"}} {acc + self.buckets[-1]}')
         lines.append(f"neon_predict_latency_seconds_sum {self.latency_sum:.6f}")
         lines.append(f"neon_predict_latency_seconds_count {self.latency_count}")
+        lines.append("# TYPE neon_model_batches_total counter")
+        for size, n in sorted(self.batch_sizes.items()):
+            lines.append(f'neon_model_batches_total{{size="{size}"}} {n}')
         return "\n".join(lines) + "\n"
 
 
@@ -128,6 +133,22 @@ class PolicyWorker:
         self.policy.reset()
 
     @torch.no_grad()
+    def predict_batch(self, observations: list[dict]) -> list:
+        """Several whole-window observations in one forward (see `batching.batch_signature`);
+        one result per observation, a RuntimeError in place of a row that came out non-finite."""
+        if len(observations) == 1:
+            return [self.predict(observations[0])]
+        t0 = time.perf_counter()
+        batch = {
+            k: torch.stack([o[k] for o in observations])
+            if isinstance(v, torch.Tensor)
+            else [o[k] for o in observations]
+            for k, v in observations[0].items()
+        }
+        actions = self.post(self.policy.predict_action_chunk(self.pre(batch))).float().cpu()
+        return [self._answer(a, t0, len(observations)) for a in actions]
+
+    @torch.no_grad()
     def predict(self, obs: dict) -> dict:
         t0 = time.perf_counter()
         rtc = obs.pop("rtc", None)
@@ -140,15 +161,21 @@ class PolicyWorker:
                 "inference_delay": rtc["inference_delay"],
             }
         chunk = self.policy.predict_action_chunk(model_in, **kwargs)
-        actions = self.post(chunk)[0].float().cpu()
+        result = self._answer(self.post(chunk)[0].float().cpu(), t0, 1)
+        if isinstance(result, Exception):
+            raise result
+        return result
+
+    def _answer(self, actions: torch.Tensor, t0: float, batch_size: int) -> dict | RuntimeError:
         if not torch.isfinite(actions).all():
-            raise RuntimeError("the policy produced a non-finite action")
+            return RuntimeError("the policy produced a non-finite action")
         return {
             "actions": actions.tolist(),
             "names": self.names,
             "units": [unit_of(n) for n in self.names],
             "chunk_size": int(actions.shape[0]),
             "inference_ms": round(1e3 * (time.perf_counter() - t0), 3),
+            "batch_size": batch_size,
         }
 
     def _normalise_actions(self, prefix: torch.Tensor) -> torch.Tensor:
@@ -169,10 +196,15 @@ def is_loopback(host: str) -> bool:
 
 
 def build_app(
-    worker: PolicyWorker, *, token: str | None = None, queue_size: int = 8, max_body_mb: float = 16
+    worker: PolicyWorker,
+    *,
+    token: str | None = None,
+    queue_size: int = 8,
+    max_body_mb: float = 16,
+    max_batch: int = 8,
 ) -> web.Application:
-    metrics = Metrics()
-    executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="neon-model")
+    model = MicroBatcher(worker.predict_batch, max_batch)
+    metrics = Metrics(batch_sizes=model.batch_sizes)
     slots = asyncio.Semaphore(queue_size)
 
     def error(status: int, message: str, field_name: str | None = None) -> web.Response:
@@ -208,7 +240,7 @@ def build_app(
         return web.Response(text=metrics.prometheus(), content_type="text/plain")
 
     async def reset(_: web.Request) -> web.Response:
-        await asyncio.get_running_loop().run_in_executor(executor, worker.reset)
+        await model.call(worker.reset)
         return web.json_response({"status": "reset"})
 
     async def predict(request: web.Request) -> web.Response:
@@ -221,7 +253,7 @@ def build_app(
         if slots.locked():
             return error(503, f"busy: {queue_size} requests already queued")
         async with slots:
-            out = await asyncio.get_running_loop().run_in_executor(executor, worker.predict, obs)
+            out = await model.submit(obs)
         data, ctype = encode_body(
             out, request.headers.get("Accept") or request.headers.get("Content-Type", JSON)
         )
@@ -240,7 +272,7 @@ def build_app(
     app.router.add_route("*", "/{tail:.*}", not_found)
 
     async def stop_worker(_: web.Application) -> None:
-        executor.shutdown(wait=False)
+        model.shutdown()
 
     app.on_cleanup.append(stop_worker)
     return app
@@ -254,6 +286,7 @@ def serve(
     device: str = "cpu",
     queue_size: int = 8,
     max_body_mb: float = 16,
+    max_batch: int = 8,
 ) -> None:
     if not is_loopback(host) and not token:
         raise SystemExit(
@@ -267,6 +300,7 @@ def serve(
         token=token,
         queue_size=queue_size,
         max_body_mb=max_body_mb,
+        max_batch=max_batch,
     )
     print(f"neon serve: {policy_path} on http://{host}:{port}", flush=True)
     web.run_app(app, host=host, port=port, print=None, access_log=None)
