@@ -49,8 +49,17 @@ def test_lerobot_robot_client_drives_neon_through_policy_server(tmp_path):
             f"--server_address=127.0.0.1:{port}", "--policy_type=neon", f"--pretrained_name_or_path={ckpt}",
             "--actions_per_chunk=16", "--fps=10", "--task=reach the red dot with the left hand",
         ]  # fmt: skip
-        with pytest.raises(subprocess.TimeoutExpired):  # the client runs until stopped
-            subprocess.run(client_args, capture_output=True, text=True, timeout=45, env=env)
+        client = subprocess.Popen(client_args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, env=env)
+        try:  # the client runs until stopped: stop it once the server has answered 5 chunks
+            deadline = time.monotonic() + 240  # generous: a loaded 2-core machine is slow to start both
+            while time.monotonic() < deadline and client.poll() is None:
+                if len(re.findall(r"Action chunk #(\d+) generated", server_log.read_text())) >= 5:
+                    break
+                time.sleep(1)
+            assert client.poll() is None, f"robot_client exited with {client.returncode}"
+        finally:
+            client.terminate()
+            client.wait(timeout=30)
         text = server_log.read_text()
         chunks = re.findall(r"Action chunk #(\d+) generated", text)
         assert len(chunks) >= 5, text[-3000:]
