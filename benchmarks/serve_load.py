@@ -18,6 +18,7 @@ import argparse
 import io
 import json
 import re
+import statistics
 import tempfile
 import threading
 import time
@@ -33,7 +34,7 @@ from lerobot_policy_neon.evaluation.checkpoint import load_policy
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
 from lerobot_policy_neon.serving.background import ServerThread
-from lerobot_policy_neon.serving.server import PolicyWorker, build_app
+from lerobot_policy_neon.serving.server import PolicyWorker, build_app, parse_server_timing
 
 CAM = "observation.images.ego_view"
 HEADERS = {"Content-Type": "application/msgpack", "Accept": "application/msgpack"}
@@ -148,7 +149,7 @@ def main() -> None:
 
         with ServerThread(build_app(worker)) as server:
             url = f"{server.url}/predict"
-            overhead, round_trip = [], []
+            overhead, round_trip, parts = [], [], []
             with httpx.Client(headers=HEADERS, timeout=60) as c:
                 for _ in range(args.overhead_requests):
                     t = time.perf_counter()
@@ -156,6 +157,7 @@ def main() -> None:
                     rt = time.perf_counter() - t
                     round_trip.append(rt)
                     overhead.append(rt - msgpack.unpackb(r.content)["inference_ms"] / 1e3)
+                    parts.append(parse_server_timing(r.headers["Server-Timing"]))
 
         window = body(args.image_size, frames=policy.config.n_obs_frames)
         phases = {
@@ -171,6 +173,10 @@ def main() -> None:
         "single_client_round_trip_ms_p50": ms(round_trip, 0.5),
         "server_overhead_ms_p50": ms(overhead, 0.5),
         "server_overhead_ms_p99": ms(overhead, 0.99),
+        **{
+            f"overhead_{name}_ms_p50": round(statistics.median(p[name] for p in parts), 3)
+            for name in ("read", "decode", "queue", "encode")
+        },
         "clients": args.clients,
         **{f"{phase}_{k}": v for phase, r in phases.items() for k, v in r.items()},
         "batching_throughput_ratio": round(
@@ -180,6 +186,11 @@ def main() -> None:
     print(
         f"in-process predict_action_chunk p50 {report['in_process_predict_ms_p50']} ms; single-client round trip "
         f"p50 {report['single_client_round_trip_ms_p50']} ms; server overhead p50 {report['server_overhead_ms_p50']} ms"
+    )
+    print(
+        "  of which inside the server (Server-Timing, p50): "
+        + ", ".join(f"{n} {report[f'overhead_{n}_ms_p50']} ms" for n in ("read", "decode", "queue", "encode"))
+        + "; the rest is the HTTP client, loopback TCP and aiohttp's request parsing"
     )
     for phase, r in phases.items():
         print(

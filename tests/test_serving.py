@@ -211,3 +211,27 @@ def test_neon_serve_cli(ckpt):
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def test_server_timing_header_splits_the_request_time(server):
+    from lerobot_policy_neon.serving.server import parse_server_timing
+
+    r = post_json(server, request(window=True))
+    timing = parse_server_timing(r.headers["Server-Timing"])
+    assert list(timing) == ["read", "decode", "queue", "model", "encode"]
+    assert all(v >= 0 for v in timing.values())
+    assert abs(timing["model"] - r.json()["inference_ms"]) < 1e-3 and timing["decode"] > 0
+
+
+def test_an_image_in_another_format_is_refused_naming_the_camera(server):
+    import base64
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (64, 64)).save(buf, format="GIF")
+    doc = request()
+    doc["observation"][CAM] = {"encoding": "png", "data": base64.b64encode(buf.getvalue()).decode()}
+    r = post_json(server, doc)
+    assert r.status_code == 422 and r.json()["field"] == CAM and "GIF" in r.json()["error"]

@@ -186,6 +186,17 @@ class PolicyWorker:
         return (prefix - s["mean"].cpu()) / s["std"].cpu().clamp_min(1e-8)
 
 
+def server_timing(seconds: dict[str, float]) -> str:
+    """A W3C Server-Timing header value (durations in ms): where a request's time went on the server."""
+    return ", ".join(f"{name};dur={1e3 * max(0.0, s):.3f}" for name, s in seconds.items())
+
+
+def parse_server_timing(header: str) -> dict[str, float]:
+    """The inverse of `server_timing`: {name: ms}."""
+    parts = (item.split(";dur=") for item in header.split(",") if ";dur=" in item)
+    return {name.strip(): float(ms) for name, ms in parts}
+
+
 def is_loopback(host: str) -> bool:
     if host == "localhost":
         return True
@@ -244,20 +255,31 @@ def build_app(
         return web.json_response({"status": "reset"})
 
     async def predict(request: web.Request) -> web.Response:
+        t0 = time.perf_counter()
         try:
             body = await request.read()
         except web.HTTPRequestEntityTooLarge:
             raise WireError("body", f"larger than the {max_body_mb:g} MB limit", 413) from None
+        t_read = time.perf_counter()
         doc = decode_body(body, request.headers.get("Content-Type", JSON))
         obs = worker.decode(doc)
         if slots.locked():
             return error(503, f"busy: {queue_size} requests already queued")
+        t_decoded = time.perf_counter()
         async with slots:
             out = await model.submit(obs)
+        t_answered = time.perf_counter()
         data, ctype = encode_body(
             out, request.headers.get("Accept") or request.headers.get("Content-Type", JSON)
         )
-        return web.Response(body=data, content_type=ctype)
+        timing = {
+            "read": t_read - t0,
+            "decode": t_decoded - t_read,
+            "queue": t_answered - t_decoded - out["inference_ms"] / 1e3,  # waiting + thread hand-offs
+            "model": out["inference_ms"] / 1e3,
+            "encode": time.perf_counter() - t_answered,
+        }
+        return web.Response(body=data, content_type=ctype, headers={"Server-Timing": server_timing(timing)})
 
     async def not_found(_: web.Request) -> web.Response:
         raise WireError(
