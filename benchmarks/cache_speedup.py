@@ -4,7 +4,9 @@
 
 Records an expert reach dataset in the sim, builds the cache (timed), then runs the same training
 step (dataloader + preprocessor + forward + backward + AdamW) from live video frames and from the
-cache. Needs MobileNetV2/MiniLM weights in TORCH_HOME / HF_HUB_CACHE. Last line: JSON figures.
+cache. It also counts the floating-point operations of one step in each mode (torch's
+FlopCounterMode): their ratio is what removing the backbone can save in compute. Needs
+MobileNetV2/MiniLM weights in TORCH_HOME / HF_HUB_CACHE. Last line: JSON figures.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from torch.utils.flop_counter import FlopCounterMode
 
 from lerobot_policy_neon.configuration_neon import NeonConfig
 from lerobot_policy_neon.data.feature_cache import build_feature_cache, fill_features
@@ -54,6 +57,10 @@ def time_training(root: Path, cfg: NeonConfig, steps: int, batch_size: int, work
     )
     policy.train()
     times, it = [], iter(loader)
+    with FlopCounterMode(display=False) as flops:  # one step's forward + backward, counted not timed
+        loss, _ = policy(pre(next(it)))
+        loss.backward()
+    opt.zero_grad()
     for step in range(steps + 2):  # 2 warm-up steps
         t0 = time.perf_counter()
         try:
@@ -68,7 +75,12 @@ def time_training(root: Path, cfg: NeonConfig, steps: int, batch_size: int, work
         if step >= 2:
             times.append(time.perf_counter() - t0)
     s = statistics.median(times)
-    return {"step_s_p50": s, "steps_per_s": 1.0 / s, "samples_per_s": batch_size / s}
+    return {
+        "step_s_p50": s,
+        "steps_per_s": 1.0 / s,
+        "samples_per_s": batch_size / s,
+        "gflop_per_step": flops.get_total_flops() / 1e9,
+    }
 
 
 QWEN25_VL_7B_HIDDEN = 3584  # hidden_size in Qwen/Qwen2.5-VL-7B-Instruct's config.json
@@ -126,6 +138,11 @@ def main() -> None:
     for name, r in (("live", live), ("cached", cached)):
         print(f"{name:8} {r['steps_per_s']:8.2f} {r['samples_per_s']:10.1f}")
     print(
+        f"compute per step: live {live['gflop_per_step']:.1f} GFLOP, cached {cached['gflop_per_step']:.1f} GFLOP "
+        f"(the decoder's forward + backward): removing the backbone saves at most "
+        f"{live['gflop_per_step'] / cached['gflop_per_step']:.1f}x in compute"
+    )
+    print(
         f"speed-up {ratio:.1f}x; cache build {build_s:.1f} s, {size / 1e6:.1f} MB ({size / frames / 1e3:.1f} kB/frame)"
     )
     print(
@@ -142,6 +159,8 @@ def main() -> None:
                 "live_samples_per_s": round(live["samples_per_s"], 1),
                 "cached_samples_per_s": round(cached["samples_per_s"], 1),
                 "speedup_x": round(ratio, 1),
+                "live_gflop_per_step": round(live["gflop_per_step"], 2),
+                "cached_gflop_per_step": round(cached["gflop_per_step"], 2),
                 "cache_build_s": round(build_s, 1),
                 "cache_MB": round(size / 1e6, 2),
                 "cache_bytes_per_frame": round(size / frames),
