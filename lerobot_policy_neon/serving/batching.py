@@ -3,7 +3,9 @@
 Every request is submitted to one worker thread. When the thread picks a request up, it also takes
 the compatible requests that arrived while the model was busy (up to `max_batch`) and answers them
 with one batched forward. Nothing waits for a batch to fill: an idle server answers a lone request
-at once, a loaded one amortises the model call over the queue.
+at once, a loaded one amortises the model call over the queue. A deterministic head (golf) answers
+a batched request exactly as it would alone (up to float rounding); a flow head draws each row's
+noise from the batch's draw, so with `noise_seed` set only a lone request repeats bit for bit.
 """
 
 from __future__ import annotations
