@@ -23,8 +23,19 @@ from .client import NeonClient
 
 
 class NeonStrandsPolicy(Policy):
-    def __init__(self, host: str = "127.0.0.1", port: int = 8300, token: str | None = None, **kwargs: Any):
-        self.client = NeonClient(f"http://{host}:{port}", task="", token=token, lockstep=True)
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 8300,
+        token: str | None = None,
+        timeout_s: float = 5.0,
+        **kwargs: Any,
+    ):
+        # An agent's tool call waits for its chunk (no fixed-rate loop to protect), so the timeout is
+        # longer than NeonClient's 1 s control-loop default.
+        self.client = NeonClient(
+            f"http://{host}:{port}", task="", token=token, lockstep=True, timeout_s=timeout_s
+        )
         self.robot_state_keys: list[str] = list(self.client.names)
 
     @property
