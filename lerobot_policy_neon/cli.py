@@ -86,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     srv.add_argument(
         "--max-batch",
         type=int,
-        default=8,
-        help="whole-window requests answered by one forward (1: no batching)",
+        default=1,
+        help="answer up to N queued whole-window requests with one forward (default 1: off; on 2 CPU "
+        "cores batching lowered throughput, see benchmarks/serve_load.py; measure on your GPU)",
     )
     dep = sub.add_parser("deploy-sim", help="run the sim G1 through client, server and safety layer")
     dep.add_argument("--policy.path", dest="policy_path", required=True)

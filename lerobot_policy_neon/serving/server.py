@@ -212,7 +212,7 @@ def build_app(
     token: str | None = None,
     queue_size: int = 8,
     max_body_mb: float = 16,
-    max_batch: int = 8,
+    max_batch: int = 1,
 ) -> web.Application:
     model = MicroBatcher(worker.predict_batch, max_batch)
     metrics = Metrics(batch_sizes=model.batch_sizes)
@@ -308,7 +308,7 @@ def serve(
     device: str = "cpu",
     queue_size: int = 8,
     max_body_mb: float = 16,
-    max_batch: int = 8,
+    max_batch: int = 1,
 ) -> None:
     if not is_loopback(host) and not token:
         raise SystemExit(
