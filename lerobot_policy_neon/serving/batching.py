@@ -43,7 +43,7 @@ def batch_signature(obs: dict) -> tuple | None:
 class MicroBatcher:
     """Runs `run_batch(list_of_obs) -> list_of_results` on one thread, batching what has queued up."""
 
-    def __init__(self, run_batch: Callable[[list[dict]], list[dict]], max_batch: int = 8):
+    def __init__(self, run_batch: Callable[[list[dict]], list[dict]], max_batch: int = 1):
         if max_batch < 1:
             raise ValueError(f"max_batch must be at least 1, got {max_batch}")
         self.run_batch, self.max_batch = run_batch, max_batch

@@ -80,7 +80,7 @@ def _bytes(field: str, data) -> bytes:
 
 def _decode_encoded(field: str, enc: str, data: bytes) -> torch.Tensor:
     """JPEG/PNG bytes -> (3, H, W) uint8. PIL reads only the header (size limit, format); libjpeg-turbo /
-    libpng through torchvision decode the pixels straight into a tensor (about 25% faster than PIL)."""
+    libpng through torchvision decode the pixels straight into a tensor, skipping PIL's copy."""
     try:
         with Image.open(io.BytesIO(data)) as im:
             if im.width > MAX_SIDE or im.height > MAX_SIDE:
