@@ -3,8 +3,8 @@
     python benchmarks/serve_load.py [--clients 8] [--seconds 60] [--backbone torchvision:mobilenet_v2]
 
 Serves the CPU preset's architecture (random decoder: speed does not depend on training) at 224 px
-and sends one 224x224 JPEG frame + state per request (msgpack). First a single client measures the
-server's own overhead per request: round trip minus the model time the server reports for that
+and sends one 224x224 frame + state per request (msgpack). First a single client measures the
+server's own overhead per request, once with the frame as JPEG and once as raw uint8 pixels: round trip minus the model time the server reports for that
 request (pre-processing, policy, post-processing); the in-process `predict_action_chunk` latency
 on the same observation is measured in the same run for reference. Then N clients hammer the
 server for the given time, each sending the whole 4-frame JPEG window as `NeonClient` does: once
@@ -63,17 +63,20 @@ def checkpoint(backbone: str, image: int, out: str) -> str:
     return out
 
 
-def body(image: int, frames: int = 1) -> bytes:
-    """One JPEG frame (the server's frame window advances) or a whole window of `frames` frames."""
+def body(image: int, frames: int = 1, encoding: str = "jpeg") -> bytes:
+    """One frame (the server's frame window advances) or a whole window of `frames` frames, as JPEG
+    (quality 90) or raw uint8 pixels."""
     rng = np.random.default_rng(0)
-    jpegs = []
+    encoded = []
     for _ in range(frames):
+        pixels = rng.integers(0, 255, (image, image, 3), dtype=np.uint8)
+        if encoding == "raw":
+            encoded.append({"encoding": "raw", "data": pixels.tobytes(), "shape": list(pixels.shape)})
+            continue
         buf = io.BytesIO()
-        Image.fromarray(rng.integers(0, 255, (image, image, 3), dtype=np.uint8)).save(
-            buf, format="JPEG", quality=90
-        )
-        jpegs.append({"encoding": "jpeg", "data": buf.getvalue()})
-    cam = jpegs[0] if frames == 1 else jpegs
+        Image.fromarray(pixels).save(buf, format="JPEG", quality=90)
+        encoded.append({"encoding": "jpeg", "data": buf.getvalue()})
+    cam = encoded[0] if frames == 1 else encoded
     doc = {"task": "pick up the red box", "observation": {CAM: cam, "observation.state": [0.0] * 17}}
     return msgpack.packb(doc, use_bin_type=True)
 
@@ -116,6 +119,32 @@ def load(worker: PolicyWorker, payload: bytes, clients: int, seconds: float, max
     }
 
 
+def single_client(worker: PolicyWorker, payload: bytes, requests: int) -> dict:
+    """One client, back to back: round trip, overhead (round trip minus the model time the server
+    reports) and the server's own Server-Timing parts, p50 in ms (overhead p99 too)."""
+    overhead, round_trip, parts = [], [], []
+    with ServerThread(build_app(worker)) as server, httpx.Client(headers=HEADERS, timeout=60) as c:
+        url = f"{server.url}/predict"
+        for _ in range(requests):
+            t = time.perf_counter()
+            r = c.post(url, content=payload).raise_for_status()
+            rt = time.perf_counter() - t
+            round_trip.append(rt)
+            overhead.append(rt - msgpack.unpackb(r.content)["inference_ms"] / 1e3)
+            parts.append(parse_server_timing(r.headers["Server-Timing"]))
+    ms = lambda xs, q: round(1e3 * float(np.quantile(xs, q)), 2)  # noqa: E731
+    return {
+        "payload_kb": round(len(payload) / 1024, 1),
+        "round_trip_ms_p50": ms(round_trip, 0.5),
+        "server_overhead_ms_p50": ms(overhead, 0.5),
+        "server_overhead_ms_p99": ms(overhead, 0.99),
+        **{
+            f"overhead_{name}_ms_p50": round(statistics.median(p[name] for p in parts), 3)
+            for name in ("read", "decode", "queue", "encode")
+        },
+    }
+
+
 def model_batches(prometheus: str) -> dict[int, int]:
     """{batch size: forwards} from the server's neon_model_batches_total counters."""
     found = re.findall(r'neon_model_batches_total\{size="(\d+)"\} (\d+)', prometheus)
@@ -134,7 +163,6 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         policy, pre, post = load_policy(checkpoint(args.backbone, args.image_size, tmp))
         payload = body(args.image_size)
-
         # in-process reference on the same observation
         from lerobot_policy_neon.serving.wire import decode_body
 
@@ -147,17 +175,10 @@ def main() -> None:
             policy.predict_action_chunk(batch)
             in_process.append(time.perf_counter() - t)
 
-        with ServerThread(build_app(worker)) as server:
-            url = f"{server.url}/predict"
-            overhead, round_trip, parts = [], [], []
-            with httpx.Client(headers=HEADERS, timeout=60) as c:
-                for _ in range(args.overhead_requests):
-                    t = time.perf_counter()
-                    r = c.post(url, content=payload).raise_for_status()
-                    rt = time.perf_counter() - t
-                    round_trip.append(rt)
-                    overhead.append(rt - msgpack.unpackb(r.content)["inference_ms"] / 1e3)
-                    parts.append(parse_server_timing(r.headers["Server-Timing"]))
+        single = {
+            encoding: single_client(worker, body(args.image_size, encoding=encoding), args.overhead_requests)
+            for encoding in ("jpeg", "raw")
+        }
 
         window = body(args.image_size, frames=policy.config.n_obs_frames)
         phases = {
@@ -170,28 +191,22 @@ def main() -> None:
         "backbone": args.backbone,
         "image_px": args.image_size,
         "in_process_predict_ms_p50": ms(in_process, 0.5),
-        "single_client_round_trip_ms_p50": ms(round_trip, 0.5),
-        "server_overhead_ms_p50": ms(overhead, 0.5),
-        "server_overhead_ms_p99": ms(overhead, 0.99),
-        **{
-            f"overhead_{name}_ms_p50": round(statistics.median(p[name] for p in parts), 3)
-            for name in ("read", "decode", "queue", "encode")
-        },
+        **{f"{enc}_{k}": v for enc, r in single.items() for k, v in r.items()},
         "clients": args.clients,
         **{f"{phase}_{k}": v for phase, r in phases.items() for k, v in r.items()},
         "batching_throughput_ratio": round(
             phases["batched"]["throughput_rps"] / max(1e-9, phases["unbatched"]["throughput_rps"]), 2
         ),
     }
-    print(
-        f"in-process predict_action_chunk p50 {report['in_process_predict_ms_p50']} ms; single-client round trip "
-        f"p50 {report['single_client_round_trip_ms_p50']} ms; server overhead p50 {report['server_overhead_ms_p50']} ms"
-    )
-    print(
-        "  of which inside the server (Server-Timing, p50): "
-        + ", ".join(f"{n} {report[f'overhead_{n}_ms_p50']} ms" for n in ("read", "decode", "queue", "encode"))
-        + "; the rest is the HTTP client, loopback TCP and aiohttp's request parsing"
-    )
+    print(f"in-process predict_action_chunk p50 {report['in_process_predict_ms_p50']} ms")
+    for enc, r in single.items():
+        print(
+            f"one {enc} frame ({r['payload_kb']} kB): round trip p50 {r['round_trip_ms_p50']} ms, server overhead "
+            f"p50 {r['server_overhead_ms_p50']} ms (p99 {r['server_overhead_ms_p99']}); inside the server "
+            "(Server-Timing, p50): "
+            + ", ".join(f"{n} {r[f'overhead_{n}_ms_p50']} ms" for n in ("read", "decode", "queue", "encode"))
+            + "; the rest is the HTTP client, loopback TCP and aiohttp's request parsing"
+        )
     for phase, r in phases.items():
         print(
             f"{phase:9} {args.clients} clients x {r['seconds']} s (4-frame windows): {r['requests']} requests, "

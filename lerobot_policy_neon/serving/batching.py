@@ -30,8 +30,9 @@ class _Pending:
 def batch_signature(obs: dict) -> tuple | None:
     """Requests with equal signatures can share one forward; None: this request runs alone.
 
-    Only whole frame windows batch: a single frame feeds the policy's own frame history, which
-    belongs to one caller. RTC prefixes and audio windows run alone as well."""
+    Only whole frame windows batch (the server turns single frames into their caller's window
+    before this; a lone frame would feed the policy's own history). RTC prefixes and audio windows
+    run alone."""
     if "rtc" in obs or "observation.audio" in obs:
         return None
     cams = [k for k in obs if k.startswith("observation.images.")]

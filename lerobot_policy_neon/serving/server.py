@@ -1,8 +1,8 @@
 """`neon serve`: a Neon checkpoint behind an asyncio HTTP server (aiohttp).
 
 One model worker thread takes requests from a bounded queue (a full queue answers 503 at once);
-with `max_batch` > 1 it answers the whole-window requests that queued up while it was busy with one
-batched forward (`batching.py`). The event loop only parses, validates and answers. Loopback by
+with `max_batch` > 1 it answers the requests that queued up while it was busy with one batched
+forward (`batching.py`). Single frames join their caller's frame window (`sessions.py`). The event loop only parses, validates and answers. Loopback by
 default; a bearer token is required to bind anywhere else. Malformed requests get a 4xx naming the field; pickle never crosses the wire.
 """
 
@@ -20,6 +20,7 @@ from aiohttp import web
 from .. import __version__
 from ..g1.embodiment import unit_of
 from .batching import MicroBatcher
+from .sessions import SessionWindows, session_id
 from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
 
 LATENCY_BUCKETS_S = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
@@ -215,6 +216,8 @@ def build_app(
     max_batch: int = 1,
 ) -> web.Application:
     model = MicroBatcher(worker.predict_batch, max_batch)
+    cfg = worker.policy.config
+    windows = SessionWindows(worker.cameras, cfg.n_obs_frames, cfg.frame_stride)
     metrics = Metrics(batch_sizes=model.batch_sizes)
     slots = asyncio.Semaphore(queue_size)
 
@@ -250,7 +253,12 @@ def build_app(
     async def metrics_view(_: web.Request) -> web.Response:
         return web.Response(text=metrics.prometheus(), content_type="text/plain")
 
-    async def reset(_: web.Request) -> web.Response:
+    async def reset(request: web.Request) -> web.Response:
+        body = await request.read()
+        if body:  # {"session": id}: forget that caller's frames only
+            windows.reset(session_id(decode_body(body, request.headers.get("Content-Type", JSON))))
+            return web.json_response({"status": "reset", "sessions": len(windows)})
+        windows.reset()
         await model.call(worker.reset)
         return web.json_response({"status": "reset"})
 
@@ -262,9 +270,10 @@ def build_app(
             raise WireError("body", f"larger than the {max_body_mb:g} MB limit", 413) from None
         t_read = time.perf_counter()
         doc = decode_body(body, request.headers.get("Content-Type", JSON))
-        obs = worker.decode(doc)
+        obs, session = worker.decode(doc), session_id(doc)
         if slots.locked():
             return error(503, f"busy: {queue_size} requests already queued")
+        obs = windows.complete(session, obs)  # a single frame joins its caller's window
         t_decoded = time.perf_counter()
         async with slots:
             out = await model.submit(obs)

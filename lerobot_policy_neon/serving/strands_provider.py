@@ -6,7 +6,7 @@
     policy = create_policy("neon", host="gpu-box", port=8300, token="...")
     actions = policy.get_actions_sync({"observation.images.ego_view": rgb, "observation.state": q}, "wave")
 
-Each `get_actions` sends the observation to the server (frames feed its frame window) and returns
+Each `get_actions` adds the frames to the client's window, sends the whole window and returns
 the whole chunk as one dict per step, keyed by the policy's action names (python floats), as the
 strands `Policy` contract asks. The state is `observation.state` in the server's order, or one value
 per action name when the state and the action share their names (Neon's G1 layout).

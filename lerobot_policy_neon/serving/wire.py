@@ -7,7 +7,8 @@ Request::
         "observation.state": [float, ...],                  # the control mode's state, physical units
         "observation.audio": [float, ...]                   # optional, 16 kHz mono window
      },
-     "task": "pick up the red box"}
+     "task": "pick up the red box",
+     "session": "robot-7"}                                  # optional: whose window a single frame joins
 
     FRAME = {"encoding": "jpeg" | "png", "data": <bytes>}                      (msgpack: raw bytes)
           | {"encoding": "raw", "data": <bytes>, "shape": [H, W, 3]}          (JSON: base64 string)
