@@ -3,12 +3,14 @@
     python benchmarks/serve_load.py [--clients 8] [--seconds 60] [--backbone torchvision:mobilenet_v2]
 
 Serves the CPU preset's architecture (random decoder: speed does not depend on training) at 224 px
-and sends one 224x224 frame + state per request (msgpack). First a single client measures the
-server's own overhead per request, once with the frame as JPEG and once as raw uint8 pixels: round trip minus the model time the server reports for that
-request (pre-processing, policy, post-processing); the in-process `predict_action_chunk` latency
-on the same observation is measured in the same run for reference. Then N clients hammer the
-server for the given time, each sending the whole 4-frame JPEG window as `NeonClient` does: once
-with micro-batching off (`max_batch=1`) and once with it on (`max_batch=N`), same payload.
+and sends one 224x224 ego-camera frame rendered by our sim + state per request (msgpack). First a
+single client measures the server's own overhead per request (round trip minus the model time the
+server reports for that request: pre-processing, policy, post-processing) with the frame as JPEG,
+as raw uint8 pixels, and as a JPEG of uniform noise (JPEG's worst case); the in-process
+`predict_action_chunk` latency on the same observation is measured in the same run for reference.
+Then N clients hammer the server for the given time, each sending the whole 4-frame JPEG window of
+sim frames as `NeonClient` does: once with micro-batching off (`max_batch=1`) and once with it on
+(`max_batch=N`), same payload.
 Last line: JSON with the headline figures.
 """
 
@@ -63,21 +65,39 @@ def checkpoint(backbone: str, image: int, out: str) -> str:
     return out
 
 
-def body(image: int, frames: int = 1, encoding: str = "jpeg") -> bytes:
-    """One frame (the server's frame window advances) or a whole window of `frames` frames, as JPEG
-    (quality 90) or raw uint8 pixels."""
+def sim_frames(image: int, n: int) -> list[np.ndarray]:
+    """`n` consecutive ego-camera frames of the push task, rendered by our sim: what a robot sends."""
+    from lerobot_policy_neon.sim.env import NeonG1Env
+
+    env = NeonG1Env(task="push", image_size=image)
+    obs, _ = env.reset(seed=0)
+    frames = [obs["pixels"]["ego_view"]]
+    while len(frames) < n:  # hold the pose: the action is the joint targets, the state their positions
+        obs, *_ = env.step(obs["agent_pos"].astype(np.float32))
+        frames.append(obs["pixels"]["ego_view"])
+    env.close()
+    return frames
+
+
+def noise_frames(image: int, n: int) -> list[np.ndarray]:
+    """Uniform noise: the worst case for JPEG (nothing compresses)."""
     rng = np.random.default_rng(0)
+    return [rng.integers(0, 255, (image, image, 3), dtype=np.uint8) for _ in range(n)]
+
+
+def body(frames: list[np.ndarray], encoding: str = "jpeg") -> bytes:
+    """One frame (the server's frame window advances) or, given several, the whole window;
+    JPEG (quality 90) or raw uint8 pixels."""
     encoded = []
-    for _ in range(frames):
-        pixels = rng.integers(0, 255, (image, image, 3), dtype=np.uint8)
+    for pixels in frames:
         if encoding == "raw":
             encoded.append({"encoding": "raw", "data": pixels.tobytes(), "shape": list(pixels.shape)})
             continue
         buf = io.BytesIO()
         Image.fromarray(pixels).save(buf, format="JPEG", quality=90)
         encoded.append({"encoding": "jpeg", "data": buf.getvalue()})
-    cam = encoded[0] if frames == 1 else encoded
-    doc = {"task": "pick up the red box", "observation": {CAM: cam, "observation.state": [0.0] * 17}}
+    cam = encoded[0] if len(frames) == 1 else encoded
+    doc = {"task": "push the block to the goal", "observation": {CAM: cam, "observation.state": [0.0] * 17}}
     return msgpack.packb(doc, use_bin_type=True)
 
 
@@ -162,7 +182,8 @@ def main() -> None:
     torch.set_num_threads(2)
     with tempfile.TemporaryDirectory() as tmp:
         policy, pre, post = load_policy(checkpoint(args.backbone, args.image_size, tmp))
-        payload = body(args.image_size)
+        frames = sim_frames(args.image_size, policy.config.n_obs_frames)
+        payload = body(frames[:1])
         # in-process reference on the same observation
         from lerobot_policy_neon.serving.wire import decode_body
 
@@ -175,12 +196,14 @@ def main() -> None:
             policy.predict_action_chunk(batch)
             in_process.append(time.perf_counter() - t)
 
-        single = {
-            encoding: single_client(worker, body(args.image_size, encoding=encoding), args.overhead_requests)
-            for encoding in ("jpeg", "raw")
+        payloads = {
+            "jpeg": payload,
+            "raw": body(frames[:1], "raw"),
+            "jpeg_noise": body(noise_frames(args.image_size, 1)),
         }
+        single = {name: single_client(worker, p, args.overhead_requests) for name, p in payloads.items()}
 
-        window = body(args.image_size, frames=policy.config.n_obs_frames)
+        window = body(frames)
         phases = {
             "unbatched": load(worker, window, args.clients, args.seconds, max_batch=1),
             "batched": load(worker, window, args.clients, args.seconds, max_batch=args.clients),
@@ -201,7 +224,7 @@ def main() -> None:
     print(f"in-process predict_action_chunk p50 {report['in_process_predict_ms_p50']} ms")
     for enc, r in single.items():
         print(
-            f"one {enc} frame ({r['payload_kb']} kB): round trip p50 {r['round_trip_ms_p50']} ms, server overhead "
+            f"one {enc} frame ({r['payload_kb']} kB body): round trip p50 {r['round_trip_ms_p50']} ms, server overhead "
             f"p50 {r['server_overhead_ms_p50']} ms (p99 {r['server_overhead_ms_p99']}); inside the server "
             "(Server-Timing, p50): "
             + ", ".join(f"{n} {r[f'overhead_{n}_ms_p50']} ms" for n in ("read", "decode", "queue", "encode"))

@@ -12,14 +12,24 @@ import pytest
 from conftest import have_pretrained_cpu_weights
 
 ROOT = Path(__file__).resolve().parents[1]
-METHODS = ["neon_golf", "neon_flow", "act", "diffusion", "smolvla"]
+# neon_flow is neon_golf plus --policy.head_type=flow, which test_sim_e2e trains and evaluates through the
+# same CLIs; leaving it out here saves a minute of the suite.
+METHODS = ["neon_golf", "act", "diffusion", "smolvla"]
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(not have_pretrained_cpu_weights(), reason="the CPU preset's MobileNetV2/MiniLM weights")
 def test_peers_quick_runs_every_method_end_to_end(tmp_path):
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "peers.py"), "--quick", "--work", str(tmp_path)],
+        [
+            sys.executable,
+            str(ROOT / "benchmarks" / "peers.py"),
+            "--quick",
+            "--work",
+            str(tmp_path),
+            "--methods",
+            *METHODS,
+        ],
         capture_output=True,
         text=True,
         timeout=900,

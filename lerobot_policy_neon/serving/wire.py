@@ -127,7 +127,7 @@ def decode_frame(field: str, frame, size: int) -> torch.Tensor:
         t = torch.from_numpy(np.frombuffer(data, dtype=np.uint8).reshape(shape).copy()).permute(2, 0, 1)
     else:
         t = _decode_encoded(field, enc, data)
-    t = t.float() / 255.0
+    t = t.float().div_(255.0)
     if t.shape[-2:] != (size, size):
         t = torch.nn.functional.interpolate(t[None], size=(size, size), mode="bilinear", antialias=True)[0]
     return t
