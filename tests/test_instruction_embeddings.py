@@ -1,7 +1,6 @@
 """benchmarks/instruction_embeddings.py: the colour / phrasing variance split behind the push_color figures."""
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -22,18 +21,10 @@ def test_the_split_attributes_variance_to_what_varies():
     assert mixed["template_share"] > mixed["colour_share"]
 
 
-def test_cli_reports_every_instruction_with_an_offline_encoder():
-    proc = subprocess.run(
-        [
-            sys.executable,
-            str(ROOT / "benchmarks" / "instruction_embeddings.py"),
-            "--text-encoder",
-            "tiny:bert",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    report = json.loads(proc.stdout.strip().splitlines()[-1])
+def test_cli_reports_every_instruction_with_an_offline_encoder(monkeypatch, capsys):
+    import instruction_embeddings
+
+    monkeypatch.setattr(sys, "argv", ["instruction_embeddings.py", "--text-encoder", "tiny:bert"])
+    instruction_embeddings.main()
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert report["instructions"] == 9 and 0 <= report["colour_share"] <= 1
