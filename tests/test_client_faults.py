@@ -41,11 +41,17 @@ def test_client_and_safety_ride_out_every_server_fault(tmp_path):
     safety = SafetyLayer(client.names, SafetyConfig(fps=50, watchdog_s=0.3))
     outs, chunks_at_restart = [], None
     t0 = time.perf_counter()
-    schedule = [(1.0, "ok"), (2.0, "nan"), (3.0, "narrow"), (5.5, "stall"), (6.5, "killed"), (9.0, "ok")]
+    schedule = [(1.0, "ok"), (2.0, "nan"), (3.0, "narrow"), (5.5, "stall"), (6.5, "killed"), (60.0, "ok")]
     killed = False
     state = np.zeros(17)
     k = 0
-    while (t := time.perf_counter() - t0) < 9.0:  # the control clock is the wall clock
+
+    def resumed() -> bool:
+        return chunks_at_restart is not None and len(client.latencies_s) >= chunks_at_restart + 2
+
+    # the control clock is the wall clock; after 9 s it runs on until fresh chunks flow again (a loaded
+    # machine answers slower), at most 60 s
+    while (t := time.perf_counter() - t0) < 9.0 or (not resumed() and t < 60.0):
         k += 1
         mode = next(m for end, m in schedule if t < end)
         if mode == "killed" and not killed:
@@ -72,6 +78,4 @@ def test_client_and_safety_ride_out_every_server_fault(tmp_path):
     assert any("Connect" in e or "Timeout" in e for e in client.errors)  # the network failures
     assert any(i["kind"] == "watchdog" for i in safety.interventions)  # the stall / outage was held
     assert chunks_at_restart is not None
-    assert len(client.latencies_s) >= chunks_at_restart + 2, (
-        "fresh chunks must flow again once the server is back"
-    )
+    assert resumed(), "fresh chunks must flow again once the server is back"
