@@ -2,8 +2,9 @@
 
 One model worker thread takes requests from a bounded queue (a full queue answers 503 at once);
 with `max_batch` > 1 it answers the requests that queued up while it was busy with one batched
-forward (`batching.py`). Single frames join their caller's frame window (`sessions.py`). The event loop only parses, validates and answers. Loopback by
-default; a bearer token is required to bind anywhere else. Malformed requests get a 4xx naming the field; pickle never crosses the wire.
+forward (`batching.py`). Single frames join their caller's frame window (`sessions.py`). The event
+loop only parses, validates and answers. Loopback by default; a bearer token is required to bind
+anywhere else. Malformed requests get a 4xx naming the field; pickle never crosses the wire.
 """
 
 from __future__ import annotations
