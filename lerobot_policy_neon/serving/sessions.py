@@ -44,7 +44,9 @@ class SessionWindows:
             return obs
         if any(obs[c].ndim == 4 for c in self.cameras):
             raise WireError(self.cameras[0], "send one frame for every camera or a window for every camera")
-        window = self._windows.pop(session, None) or FrameWindow(self.n_frames, self.stride)
+        window = self._windows.pop(session, None)
+        if window is None:
+            window = FrameWindow(self.n_frames, self.stride)
         self._windows[session] = window  # most recently used last
         while len(self._windows) > self.max_sessions:
             self._windows.popitem(last=False)
