@@ -1,29 +1,37 @@
 """Load on `neon serve` over loopback: concurrent clients, latency, throughput, server overhead.
 
-    python benchmarks/serve_load.py [--clients 8] [--seconds 60] [--backbone torchvision:mobilenet_v2]
+    python benchmarks/serve_load.py [--clients 8] [--seconds 60] [--rounds 5] [--quick]
 
 Serves the CPU preset's architecture (random decoder: speed does not depend on training) at 224 px
-and sends one 224x224 ego-camera frame rendered by our sim + state per request (msgpack). First a
-single client measures the server's own overhead per request (round trip minus the model time the
-server reports for that request: pre-processing, policy, post-processing) with the frame as JPEG,
-as raw uint8 pixels, and as a JPEG of uniform noise (JPEG's worst case); the in-process
-`predict_action_chunk` latency on the same observation is measured in the same run for reference.
-Then N clients hammer the server for the given time, each sending the whole 4-frame JPEG window of
-sim frames as `NeonClient` does: once with micro-batching off (`max_batch=1`) and once with it on
-(`max_batch=N`), same payload.
+with `neon serve` in its own process, as deployed, and sends one 224x224 ego-camera frame rendered
+by our sim + state per request (msgpack). First one client measures the server's own overhead per
+request: round trip minus the model time the server reports for that request (stacking and scaling
+the frame window, pre-processing, policy, post-processing: what an in-process caller runs too). The
+payloads, sent in interleaved rounds so a slow spell of the machine hits them alike: the frame as
+JPEG, as raw uint8 pixels, and as a JPEG of uniform noise (JPEG's worst case), each from a minimal
+client (the standard library's http.client, one kept-alive connection), and the JPEG frame from
+httpx (NeonClient's transport). In-process `predict_action_chunk` on the same observation is timed in
+the same run for reference. Then N httpx clients hammer the server for the given time, each sending
+the whole 4-frame JPEG window of sim frames as `NeonClient` does: once with micro-batching off
+(`--max-batch 1`) and once with it on (`--max-batch N`), same payload.
 Last line: JSON with the headline figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import http.client
 import io
 import json
 import re
 import statistics
+import subprocess
+import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 
 import httpx
 import msgpack
@@ -35,11 +43,13 @@ from lerobot_policy_neon.configuration_neon import NeonConfig
 from lerobot_policy_neon.evaluation.checkpoint import load_policy
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
-from lerobot_policy_neon.serving.background import ServerThread
-from lerobot_policy_neon.serving.server import PolicyWorker, build_app, parse_server_timing
+from lerobot_policy_neon.serving.background import free_port
+from lerobot_policy_neon.serving.server import PolicyWorker, parse_server_timing
+from lerobot_policy_neon.serving.wire import decode_body
 
 CAM = "observation.images.ego_view"
 HEADERS = {"Content-Type": "application/msgpack", "Accept": "application/msgpack"}
+PARTS = ("read", "decode", "queue", "encode")  # the server's Server-Timing parts besides "model"
 
 
 def checkpoint(backbone: str, image: int, out: str) -> str:
@@ -101,11 +111,35 @@ def body(frames: list[np.ndarray], encoding: str = "jpeg") -> bytes:
     return msgpack.packb(doc, use_bin_type=True)
 
 
-def load(worker: PolicyWorker, payload: bytes, clients: int, seconds: float, max_batch: int) -> dict:
+@contextlib.contextmanager
+def served(ckpt: str, max_batch: int = 1, queue_size: int = 8) -> Iterator[str]:
+    """`neon serve` on a free loopback port in its own process; yields its URL."""
+    port = free_port()
+    cmd = [sys.executable, "-m", "lerobot_policy_neon.cli", "serve", f"--policy.path={ckpt}"]
+    cmd += [f"--port={port}", f"--max-batch={max_batch}", f"--queue-size={queue_size}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                httpx.get(f"{url}/health").raise_for_status()
+                break
+            except httpx.HTTPError:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError(f"neon serve did not come up (exit code {proc.poll()})") from None
+                time.sleep(0.2)
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(30)
+
+
+def load(ckpt: str, payload: bytes, clients: int, seconds: float, max_batch: int) -> dict:
     """`clients` threads post `payload` back to back for `seconds`; latencies, errors, throughput."""
     latencies, errors, lock = [], [], threading.Lock()
-    with ServerThread(build_app(worker, queue_size=max(8, clients), max_batch=max_batch)) as server:
-        url = f"{server.url}/predict"
+    with served(ckpt, max_batch, queue_size=max(8, clients)) as base:
+        url = f"{base}/predict"
         stop_at = time.perf_counter() + seconds
 
         def hammer():
@@ -126,43 +160,81 @@ def load(worker: PolicyWorker, payload: bytes, clients: int, seconds: float, max
         for th in threads:
             th.join()
         wall = time.perf_counter() - t0
-        batches = model_batches(httpx.get(f"{server.url}/metrics").text)
-    ms = lambda xs, q: round(1e3 * float(np.quantile(xs, q)), 2) if xs else None  # noqa: E731
+        batches = model_batches(httpx.get(f"{base}/metrics").text)
     return {
         "seconds": round(wall, 1),
         "requests": len(latencies),
         "errors": len(errors),
-        "latency_ms_p50": ms(latencies, 0.5),
-        "latency_ms_p99": ms(latencies, 0.99),
+        "latency_ms_p50": ms(latencies, 0.5) if latencies else None,
+        "latency_ms_p99": ms(latencies, 0.99) if latencies else None,
         "throughput_rps": round(len(latencies) / wall, 2),
         "mean_batch": round(sum(k * n for k, n in batches.items()) / max(1, sum(batches.values())), 2),
     }
 
 
-def single_client(worker: PolicyWorker, payload: bytes, requests: int) -> dict:
-    """One client, back to back: round trip, overhead (round trip minus the model time the server
-    reports) and the server's own Server-Timing parts, p50 in ms (overhead p99 too)."""
-    overhead, round_trip, parts = [], [], []
-    with ServerThread(build_app(worker)) as server, httpx.Client(headers=HEADERS, timeout=60) as c:
-        url = f"{server.url}/predict"
-        for _ in range(requests):
-            t = time.perf_counter()
-            r = c.post(url, content=payload).raise_for_status()
-            rt = time.perf_counter() - t
-            round_trip.append(rt)
-            overhead.append(rt - msgpack.unpackb(r.content)["inference_ms"] / 1e3)
-            parts.append(parse_server_timing(r.headers["Server-Timing"]))
-    ms = lambda xs, q: round(1e3 * float(np.quantile(xs, q)), 2)  # noqa: E731
-    return {
-        "payload_kb": round(len(payload) / 1024, 1),
-        "round_trip_ms_p50": ms(round_trip, 0.5),
-        "server_overhead_ms_p50": ms(overhead, 0.5),
-        "server_overhead_ms_p99": ms(overhead, 0.99),
-        **{
-            f"overhead_{name}_ms_p50": round(statistics.median(p[name] for p in parts), 3)
-            for name in ("read", "decode", "queue", "encode")
-        },
-    }
+class StdlibClient:
+    """The least a client can do: http.client on one kept-alive connection."""
+
+    def __init__(self, base: str):
+        host, port = base.removeprefix("http://").split(":")
+        self.conn = http.client.HTTPConnection(host, int(port), timeout=60)
+
+    def post(self, payload: bytes) -> tuple[bytes, str]:
+        self.conn.request("POST", "/predict", body=payload, headers=HEADERS)
+        r = self.conn.getresponse()
+        data = r.read()
+        if r.status != 200:
+            raise RuntimeError(f"/predict answered {r.status}: {data[:200]!r}")
+        return data, r.getheader("Server-Timing")
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class HttpxClient:
+    def __init__(self, base: str):
+        self.url, self.http = f"{base}/predict", httpx.Client(headers=HEADERS, timeout=60)
+
+    def post(self, payload: bytes) -> tuple[bytes, str]:
+        r = self.http.post(self.url, content=payload).raise_for_status()
+        return r.content, r.headers["Server-Timing"]
+
+    def close(self) -> None:
+        self.http.close()
+
+
+def overhead(ckpt: str, variants: dict[str, tuple[type, bytes]], rounds: int, requests: int) -> dict:
+    """One client at a time, back to back, the variants interleaved round by round: round trip, the
+    overhead (round trip minus the model time the server reports) and the Server-Timing parts."""
+    rows: dict[str, list[tuple[float, float, dict]]] = {name: [] for name in variants}
+    round_p50: dict[str, list[float]] = {name: [] for name in variants}
+    with served(ckpt) as base:
+        for _ in range(rounds):
+            for name, (client_type, payload) in variants.items():
+                client, got = client_type(base), []
+                client.post(payload)  # connect and warm up outside the timing
+                for _ in range(requests):
+                    t = time.perf_counter()
+                    data, timing = client.post(payload)
+                    rt = time.perf_counter() - t
+                    got.append(
+                        (rt, rt - msgpack.unpackb(data)["inference_ms"] / 1e3, parse_server_timing(timing))
+                    )
+                client.close()
+                rows[name] += got
+                round_p50[name].append(statistics.median(o for _, o, _ in got))
+    report = {}
+    for name, got in rows.items():
+        report[name] = {
+            "payload_kb": round(len(variants[name][1]) / 1024, 1),
+            "round_trip_ms_p50": ms([rt for rt, _, _ in got], 0.5),
+            "server_overhead_ms_p50": ms([o for _, o, _ in got], 0.5),
+            "server_overhead_ms_p99": ms([o for _, o, _ in got], 0.99),
+            "server_overhead_ms_round_p50_min": ms(round_p50[name], 0.0),
+            "server_overhead_ms_round_p50_max": ms(round_p50[name], 1.0),
+            **{f"overhead_{p}_ms_p50": round(statistics.median(t[p] for _, _, t in got), 3) for p in PARTS},
+        }
+    return report
 
 
 def model_batches(prometheus: str) -> dict[int, int]:
@@ -171,50 +243,60 @@ def model_batches(prometheus: str) -> dict[int, int]:
     return {int(k): int(n) for k, n in found}
 
 
+def ms(xs: list[float], q: float) -> float:
+    return round(1e3 * float(np.quantile(xs, q)), 2)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--clients", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=60)
-    ap.add_argument("--overhead-requests", type=int, default=50)
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the overhead measurement")
+    ap.add_argument("--overhead-requests", type=int, default=20, help="requests per variant and round")
     ap.add_argument("--backbone", default="torchvision:mobilenet_v2")
     ap.add_argument("--image-size", type=int, default=224)
+    ap.add_argument("--quick", action="store_true", help="a few requests per phase: checks the script runs")
     args = ap.parse_args()
+    if args.quick:
+        args.seconds, args.rounds, args.overhead_requests, args.clients = 2, 1, 3, 2
     torch.set_num_threads(2)
     with tempfile.TemporaryDirectory() as tmp:
-        policy, pre, post = load_policy(checkpoint(args.backbone, args.image_size, tmp))
+        ckpt = checkpoint(args.backbone, args.image_size, tmp)
+        policy, pre, post = load_policy(ckpt)
         frames = sim_frames(args.image_size, policy.config.n_obs_frames)
         payload = body(frames[:1])
-        # in-process reference on the same observation
-        from lerobot_policy_neon.serving.wire import decode_body
-
-        worker = PolicyWorker(policy, pre, post, tmp)
+        worker = PolicyWorker(policy, pre, post, tmp)  # the in-process reference on the same observation
         obs = worker.decode(decode_body(payload, HEADERS["Content-Type"]))
+        batch = pre(
+            worker.scaled_frames(
+                {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
+            )
+        )
         in_process = []
-        for _ in range(args.overhead_requests):
-            batch = pre({k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()})
+        for i in range(3 + max(args.rounds * args.overhead_requests, 5)):  # 3 warm-up calls
             t = time.perf_counter()
             policy.predict_action_chunk(batch)
-            in_process.append(time.perf_counter() - t)
+            if i >= 3:
+                in_process.append(time.perf_counter() - t)
 
-        payloads = {
-            "jpeg": payload,
-            "raw": body(frames[:1], "raw"),
-            "jpeg_noise": body(noise_frames(args.image_size, 1)),
+        variants = {
+            "jpeg": (StdlibClient, payload),
+            "raw": (StdlibClient, body(frames[:1], "raw")),
+            "jpeg_noise": (StdlibClient, body(noise_frames(args.image_size, 1))),
+            "jpeg_httpx": (HttpxClient, payload),
         }
-        single = {name: single_client(worker, p, args.overhead_requests) for name, p in payloads.items()}
-
+        single = overhead(ckpt, variants, args.rounds, args.overhead_requests)
         window = body(frames)
         phases = {
-            "unbatched": load(worker, window, args.clients, args.seconds, max_batch=1),
-            "batched": load(worker, window, args.clients, args.seconds, max_batch=args.clients),
+            "unbatched": load(ckpt, window, args.clients, args.seconds, max_batch=1),
+            "batched": load(ckpt, window, args.clients, args.seconds, max_batch=args.clients),
         }
 
-    ms = lambda xs, q: round(1e3 * float(np.quantile(xs, q)), 2)  # noqa: E731
     report = {
         "backbone": args.backbone,
         "image_px": args.image_size,
         "in_process_predict_ms_p50": ms(in_process, 0.5),
-        **{f"{enc}_{k}": v for enc, r in single.items() for k, v in r.items()},
+        **{f"{name}_{k}": v for name, r in single.items() for k, v in r.items()},
         "clients": args.clients,
         **{f"{phase}_{k}": v for phase, r in phases.items() for k, v in r.items()},
         "batching_throughput_ratio": round(
@@ -222,18 +304,21 @@ def main() -> None:
         ),
     }
     print(f"in-process predict_action_chunk p50 {report['in_process_predict_ms_p50']} ms")
-    for enc, r in single.items():
+    n = args.rounds * args.overhead_requests
+    for name, r in single.items():
+        client = "httpx" if name.endswith("_httpx") else "http.client"
         print(
-            f"one {enc} frame ({r['payload_kb']} kB body): round trip p50 {r['round_trip_ms_p50']} ms, server overhead "
-            f"p50 {r['server_overhead_ms_p50']} ms (p99 {r['server_overhead_ms_p99']}); inside the server "
-            "(Server-Timing, p50): "
-            + ", ".join(f"{n} {r[f'overhead_{n}_ms_p50']} ms" for n in ("read", "decode", "queue", "encode"))
-            + "; the rest is the HTTP client, loopback TCP and aiohttp's request parsing"
+            f"{name:10} ({r['payload_kb']} kB body, {client}, {n} requests): round trip p50 "
+            f"{r['round_trip_ms_p50']} ms, server overhead p50 {r['server_overhead_ms_p50']} ms "
+            f"(p99 {r['server_overhead_ms_p99']}; round p50s {r['server_overhead_ms_round_p50_min']}-"
+            f"{r['server_overhead_ms_round_p50_max']}); inside the server (Server-Timing p50): "
+            + ", ".join(f"{p} {r[f'overhead_{p}_ms_p50']}" for p in PARTS)
+            + " ms; the rest is the client, loopback TCP and aiohttp's request handling"
         )
     for phase, r in phases.items():
         print(
-            f"{phase:9} {args.clients} clients x {r['seconds']} s (4-frame windows): {r['requests']} requests, "
-            f"{r['errors']} errors, p50 {r['latency_ms_p50']} ms, p99 {r['latency_ms_p99']} ms, "
+            f"{phase:9} {args.clients} clients x {r['seconds']} s (4-frame windows, httpx): {r['requests']} "
+            f"requests, {r['errors']} errors, p50 {r['latency_ms_p50']} ms, p99 {r['latency_ms_p99']} ms, "
             f"{r['throughput_rps']} req/s, mean batch {r['mean_batch']}"
         )
     print(json.dumps(report))

@@ -81,11 +81,12 @@ def test_the_least_recently_used_session_is_dropped_beyond_the_limit():
     windows.complete("a", frame_of(3))  # a is now the most recent
     windows.complete("c", frame_of(4))  # drops b
     assert len(windows) == 2
-    assert windows.complete("b", frame_of(5))["cam"][:, 0, 0, 0].tolist() == [5.0, 5.0]  # b starts afresh
-    assert windows.complete("c", frame_of(6))["cam"][:, 0, 0, 0].tolist() == [4.0, 6.0]
+    firsts = lambda obs: [f[0, 0, 0].item() for f in obs["cam"]]  # noqa: E731 - the window, oldest first
+    assert firsts(windows.complete("b", frame_of(5))) == [5.0, 5.0]  # b starts afresh
+    assert firsts(windows.complete("c", frame_of(6))) == [4.0, 6.0]
 
 
 def test_mixing_frames_and_windows_across_cameras_is_refused():
     windows = SessionWindows(["left", "right"], n_frames=2, stride=1)
     with pytest.raises(WireError, match="every camera"):
-        windows.complete("", {"left": torch.zeros(3, 2, 2), "right": torch.zeros(2, 3, 2, 2)})
+        windows.complete("", {"left": torch.zeros(3, 2, 2), "right": [torch.zeros(3, 2, 2)] * 2})

@@ -36,9 +36,10 @@ def batch_signature(obs: dict) -> tuple | None:
     if "rtc" in obs or "observation.audio" in obs:
         return None
     cams = [k for k in obs if k.startswith("observation.images.")]
-    if not cams or any(obs[k].ndim != 4 for k in cams):
+    if not cams or not all(isinstance(obs[k], list) for k in cams):  # windows are lists of frames
         return None
-    return tuple(sorted((k, tuple(v.shape)) for k, v in obs.items() if isinstance(v, torch.Tensor)))
+    windows = [(k, len(obs[k]), tuple(obs[k][0].shape)) for k in cams]
+    return tuple(sorted(windows + [(k, v.shape) for k, v in obs.items() if isinstance(v, torch.Tensor)]))
 
 
 class MicroBatcher:

@@ -107,7 +107,7 @@ class PolicyWorker:
             doc, self.cameras, self.state_dim, self.image_size, self.policy.config.n_obs_frames
         )
         for cam in self.cameras:
-            if obs[cam].ndim == 4 and obs[cam].shape[0] != self.policy.config.n_obs_frames:
+            if isinstance(obs[cam], list) and len(obs[cam]) != self.policy.config.n_obs_frames:
                 raise WireError(cam, f"a window must hold exactly {self.policy.config.n_obs_frames} frames")
         rtc = doc.get("rtc")
         if rtc is not None and self.policy.config.use_relative_actions:
@@ -141,21 +141,24 @@ class PolicyWorker:
         if len(observations) == 1:
             return [self.predict(observations[0])]
         t0 = time.perf_counter()
+        observations = [self.stacked_windows(o) for o in observations]
         batch = {
             k: torch.stack([o[k] for o in observations])
             if isinstance(v, torch.Tensor)
             else [o[k] for o in observations]
             for k, v in observations[0].items()
         }
-        actions = self.post(self.policy.predict_action_chunk(self.pre(batch))).float().cpu()
+        actions = self.post(self.policy.predict_action_chunk(self.pre(self.scaled_frames(batch))))
+        actions = actions.float().cpu()
         return [self._answer(a, t0, len(observations)) for a in actions]
 
     @torch.no_grad()
     def predict(self, obs: dict) -> dict:
         t0 = time.perf_counter()
         rtc = obs.pop("rtc", None)
+        obs = self.stacked_windows(obs)
         batch = {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
-        model_in = self.pre(batch)
+        model_in = self.pre(self.scaled_frames(batch))
         kwargs = {}
         if rtc is not None:  # the prefix arrives in physical units; the model works normalised
             kwargs = {
@@ -167,6 +170,15 @@ class PolicyWorker:
         if isinstance(result, Exception):
             raise result
         return result
+
+    def stacked_windows(self, obs: dict) -> dict:
+        """Frame windows (lists of (3, H, W) frames) -> (T, 3, H, W) tensors. This runs on the model
+        thread: in-process, the policy stacks its own frame window inside `predict_action_chunk`."""
+        return {**obs, **{c: torch.stack(obs[c]) for c in self.cameras if isinstance(obs[c], list)}}
+
+    def scaled_frames(self, batch: dict) -> dict:
+        """uint8 camera frames -> floats in [0, 1], the policy's input (LeRobot scales the same way)."""
+        return {**batch, **{c: batch[c].float().div_(255.0) for c in self.cameras}}
 
     def _answer(self, actions: torch.Tensor, t0: float, batch_size: int) -> dict | RuntimeError:
         if not torch.isfinite(actions).all():

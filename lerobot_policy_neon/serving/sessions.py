@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-import torch
-
 from ..model.frame_window import FrameWindow
 from .wire import WireError
 
@@ -38,11 +36,12 @@ class SessionWindows:
         return len(self._windows)
 
     def complete(self, session: str, obs: dict) -> dict:
-        """`obs` with every single camera frame (C, H, W) replaced by its session's window (T, C, H, W).
-        Observations that already carry windows pass through and leave the session untouched."""
-        if all(obs[c].ndim == 4 for c in self.cameras):
+        """`obs` with every single camera frame (C, H, W) replaced by its session's window: the list of
+        its frames, oldest first (the model thread stacks it). Observations that already carry windows
+        pass through and leave the session untouched."""
+        if all(isinstance(obs[c], list) for c in self.cameras):
             return obs
-        if any(obs[c].ndim == 4 for c in self.cameras):
+        if any(isinstance(obs[c], list) for c in self.cameras):
             raise WireError(self.cameras[0], "send one frame for every camera or a window for every camera")
         window = self._windows.pop(session, None)
         if window is None:
@@ -52,7 +51,7 @@ class SessionWindows:
             self._windows.popitem(last=False)
         window.append({c: obs[c] for c in self.cameras})
         picked = window.picked()
-        return {**obs, **{c: torch.stack([f[c] for f in picked]) for c in self.cameras}}
+        return {**obs, **{c: [f[c] for f in picked] for c in self.cameras}}
 
     def reset(self, session: str | None = None) -> None:
         """Forget one session's frames, or every session's."""

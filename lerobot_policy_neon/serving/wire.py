@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from PIL import Image, UnidentifiedImageError
 from torchvision.io import ImageReadMode, decode_image
+from torchvision.transforms.v2.functional import resize
 
 JSON, MSGPACK = "application/json", "application/msgpack"
 MAX_SIDE = 4096
@@ -99,7 +100,8 @@ def _decode_encoded(field: str, enc: str, data: bytes) -> torch.Tensor:
 
 
 def decode_frame(field: str, frame, size: int) -> torch.Tensor:
-    """One frame -> (3, size, size) float in [0, 1] (the policy resizes further if needed)."""
+    """One frame -> (3, size, size) uint8. Frames stay uint8 (a quarter of the bytes) until the model
+    thread stacks the window and scales it to [0, 1] floats, as an in-process caller does."""
     if not isinstance(frame, dict):
         raise WireError(
             field, f"a frame must be an object with 'encoding' and 'data', got {type(frame).__name__}"
@@ -124,12 +126,12 @@ def decode_frame(field: str, frame, size: int) -> torch.Tensor:
             raise WireError(
                 field, f"raw data has {len(data)} bytes, shape {shape} needs {shape[0] * shape[1] * 3}"
             )
-        t = torch.from_numpy(np.frombuffer(data, dtype=np.uint8).reshape(shape).copy()).permute(2, 0, 1)
+        pixels = np.frombuffer(data, dtype=np.uint8).reshape(shape)
+        t = torch.from_numpy(pixels.transpose(2, 0, 1).copy())  # one pass: (H, W, 3) bytes -> (3, H, W)
     else:
         t = _decode_encoded(field, enc, data)
-    t = t.float().div_(255.0)
     if t.shape[-2:] != (size, size):
-        t = torch.nn.functional.interpolate(t[None], size=(size, size), mode="bilinear", antialias=True)[0]
+        t = resize(t, [size, size], antialias=True)
     return t
 
 
@@ -148,7 +150,8 @@ def decode_vector(field: str, values, width: int | None) -> torch.Tensor:
 def decode_observation(
     doc: dict, cameras: list[str], state_dim: int, image_size: int, max_frames: int
 ) -> dict:
-    """A request document -> the policy's observation dict (unbatched), validated."""
+    """A request document -> the policy's observation dict (unbatched), validated. A camera holds one
+    (3, H, W) uint8 frame or a window: the list of its frames, oldest first (stacked on the model thread)."""
     obs = doc.get("observation")
     if not isinstance(obs, dict):
         raise WireError("observation", "missing or not an object")
@@ -168,7 +171,7 @@ def decode_observation(
                 cam, f"send one frame or a window of at most {max_frames} frames, got {len(frames)}"
             )
         decoded = [decode_frame(cam, f, image_size) for f in frames]
-        out[cam] = torch.stack(decoded) if isinstance(value, list) else decoded[0]
+        out[cam] = decoded if isinstance(value, list) else decoded[0]  # a window stays a list of frames
     out["observation.state"] = decode_vector("observation.state", obs.get("observation.state"), state_dim)
     if "observation.audio" in obs:
         audio = decode_vector("observation.audio", obs["observation.audio"], None)
