@@ -1,6 +1,6 @@
 """Load on `neon serve` over loopback: concurrent clients, latency, throughput, server overhead.
 
-    python benchmarks/serve_load.py [--clients 8] [--seconds 60] [--rounds 5] [--quick]
+    python benchmarks/serve_load.py [--clients 8] [--seconds 60] [--rounds 10] [--quick]
 
 Serves the CPU preset's architecture (random decoder: speed does not depend on training) at 224 px
 with `neon serve` in its own process, as deployed, and sends one 224x224 ego-camera frame rendered
@@ -10,7 +10,9 @@ the frame window, pre-processing, policy, post-processing: what an in-process ca
 payloads, sent in interleaved rounds so a slow spell of the machine hits them alike: the frame as
 JPEG, as raw uint8 pixels, and as a JPEG of uniform noise (JPEG's worst case), each from a minimal
 client (the standard library's http.client, one kept-alive connection), and the JPEG frame from
-httpx (NeonClient's transport). In-process `predict_action_chunk` on the same observation is timed in
+httpx (NeonClient's transport); and, for scale, the same request to a bare aiohttp server that
+only hands a pre-decoded window to the same model thread (`serve_floor`: this machine's floor for
+any HTTP server with a model thread). In-process `predict_action_chunk` on the same observation is timed in
 the same run for reference. Then N httpx clients hammer the server for the given time, each sending
 the whole 4-frame JPEG window of sim frames as `NeonClient` does: once with micro-batching off
 (`--max-batch 1`) and once with it on (`--max-batch N`), same payload.
@@ -111,13 +113,16 @@ def body(frames: list[np.ndarray], encoding: str = "jpeg") -> bytes:
     return msgpack.packb(doc, use_bin_type=True)
 
 
-@contextlib.contextmanager
-def served(ckpt: str, max_batch: int = 1, queue_size: int = 8) -> Iterator[str]:
-    """`neon serve` on a free loopback port in its own process; yields its URL."""
-    port = free_port()
+def neon_serve(ckpt: str, max_batch: int = 1, queue_size: int = 8) -> list[str]:
     cmd = [sys.executable, "-m", "lerobot_policy_neon.cli", "serve", f"--policy.path={ckpt}"]
-    cmd += [f"--port={port}", f"--max-batch={max_batch}", f"--queue-size={queue_size}"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    return cmd + [f"--max-batch={max_batch}", f"--queue-size={queue_size}"]
+
+
+@contextlib.contextmanager
+def served(cmd: list[str]) -> Iterator[str]:
+    """A server command (it takes --port) on a free loopback port in its own process; yields its URL."""
+    port = free_port()
+    proc = subprocess.Popen([*cmd, f"--port={port}"], stdout=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 120
@@ -127,7 +132,7 @@ def served(ckpt: str, max_batch: int = 1, queue_size: int = 8) -> Iterator[str]:
                 break
             except httpx.HTTPError:
                 if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError(f"neon serve did not come up (exit code {proc.poll()})") from None
+                    raise RuntimeError(f"{cmd[2]} did not come up (exit code {proc.poll()})") from None
                 time.sleep(0.2)
         yield url
     finally:
@@ -135,10 +140,40 @@ def served(ckpt: str, max_batch: int = 1, queue_size: int = 8) -> Iterator[str]:
         proc.wait(30)
 
 
+def serve_floor(ckpt: str, port: int) -> None:
+    """The least an HTTP server with a model thread costs here: aiohttp, one hop to a model thread
+    running the same policy call on a 4-frame window decoded at start-up (`PolicyWorker.predict`:
+    stacking, scaling, pre, policy, post), the answer in msgpack. No decoding, validation, sessions,
+    metrics or queue limit. Its overhead is this machine's floor for any such server."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    from aiohttp import web
+
+    policy, pre, post = load_policy(ckpt)
+    worker, model_thread = PolicyWorker(policy, pre, post, ckpt), ThreadPoolExecutor(1)
+    size, n = policy.config.image_size, policy.config.n_obs_frames
+    obs = {CAM: [torch.zeros(3, size, size, dtype=torch.uint8)] * n, "observation.state": torch.zeros(17)}
+    obs["task"] = "push the block to the goal"
+
+    async def predict(request: web.Request) -> web.Response:
+        await request.read()
+        out = await asyncio.get_running_loop().run_in_executor(model_thread, worker.predict, dict(obs))
+        return web.Response(body=msgpack.packb(out), content_type=HEADERS["Accept"])
+
+    async def health(_: web.Request) -> web.Response:
+        return web.json_response({"status": "ok"})
+
+    app = web.Application(client_max_size=2**24)
+    app.router.add_post("/predict", predict)
+    app.router.add_get("/health", health)
+    web.run_app(app, host="127.0.0.1", port=port, print=None, access_log=None)
+
+
 def load(ckpt: str, payload: bytes, clients: int, seconds: float, max_batch: int) -> dict:
     """`clients` threads post `payload` back to back for `seconds`; latencies, errors, throughput."""
     latencies, errors, lock = [], [], threading.Lock()
-    with served(ckpt, max_batch, queue_size=max(8, clients)) as base:
+    with served(neon_serve(ckpt, max_batch, queue_size=max(8, clients))) as base:
         url = f"{base}/predict"
         stop_at = time.perf_counter() + seconds
 
@@ -203,37 +238,42 @@ class HttpxClient:
         self.http.close()
 
 
-def overhead(ckpt: str, variants: dict[str, tuple[type, bytes]], rounds: int, requests: int) -> dict:
-    """One client at a time, back to back, the variants interleaved round by round: round trip, the
-    overhead (round trip minus the model time the server reports) and the Server-Timing parts."""
+def overhead(ckpt: str, variants: dict[str, tuple[str, type, bytes]], rounds: int, requests: int) -> dict:
+    """One client at a time, back to back, the variants (server, client, payload) interleaved round by
+    round: round trip, the overhead (round trip minus the model time the server reports) and, from
+    `neon serve`, its Server-Timing parts."""
     rows: dict[str, list[tuple[float, float, dict]]] = {name: [] for name in variants}
     round_p50: dict[str, list[float]] = {name: [] for name in variants}
-    with served(ckpt) as base:
+    floor_cmd = [sys.executable, __file__, "--serve-floor", ckpt]
+    with served(neon_serve(ckpt)) as neon, served(floor_cmd) as floor:
         for _ in range(rounds):
-            for name, (client_type, payload) in variants.items():
-                client, got = client_type(base), []
+            for name, (server, client_type, payload) in variants.items():
+                client, got = client_type(neon if server == "neon" else floor), []
                 client.post(payload)  # connect and warm up outside the timing
                 for _ in range(requests):
                     t = time.perf_counter()
                     data, timing = client.post(payload)
                     rt = time.perf_counter() - t
-                    got.append(
-                        (rt, rt - msgpack.unpackb(data)["inference_ms"] / 1e3, parse_server_timing(timing))
-                    )
+                    inference_s = msgpack.unpackb(data)["inference_ms"] / 1e3
+                    got.append((rt, rt - inference_s, parse_server_timing(timing or "")))
                 client.close()
                 rows[name] += got
                 round_p50[name].append(statistics.median(o for _, o, _ in got))
     report = {}
     for name, got in rows.items():
         report[name] = {
-            "payload_kb": round(len(variants[name][1]) / 1024, 1),
+            "payload_kb": round(len(variants[name][2]) / 1024, 1),
             "round_trip_ms_p50": ms([rt for rt, _, _ in got], 0.5),
             "server_overhead_ms_p50": ms([o for _, o, _ in got], 0.5),
             "server_overhead_ms_p99": ms([o for _, o, _ in got], 0.99),
             "server_overhead_ms_round_p50_min": ms(round_p50[name], 0.0),
             "server_overhead_ms_round_p50_max": ms(round_p50[name], 1.0),
-            **{f"overhead_{p}_ms_p50": round(statistics.median(t[p] for _, _, t in got), 3) for p in PARTS},
         }
+        if variants[name][0] == "neon":
+            parts = {
+                f"overhead_{p}_ms_p50": round(statistics.median(t[p] for _, _, t in got), 3) for p in PARTS
+            }
+            report[name].update(parts)
     return report
 
 
@@ -251,12 +291,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--clients", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=60)
-    ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds of the overhead measurement")
+    ap.add_argument("--rounds", type=int, default=10, help="interleaved rounds of the overhead measurement")
     ap.add_argument("--overhead-requests", type=int, default=20, help="requests per variant and round")
     ap.add_argument("--backbone", default="torchvision:mobilenet_v2")
     ap.add_argument("--image-size", type=int, default=224)
     ap.add_argument("--quick", action="store_true", help="a few requests per phase: checks the script runs")
+    ap.add_argument("--serve-floor", metavar="CHECKPOINT", help=argparse.SUPPRESS)  # see serve_floor
+    ap.add_argument("--port", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.serve_floor:
+        return serve_floor(args.serve_floor, args.port)
     if args.quick:
         args.seconds, args.rounds, args.overhead_requests, args.clients = 2, 1, 3, 2
     torch.set_num_threads(2)
@@ -280,10 +324,11 @@ def main() -> None:
                 in_process.append(time.perf_counter() - t)
 
         variants = {
-            "jpeg": (StdlibClient, payload),
-            "raw": (StdlibClient, body(frames[:1], "raw")),
-            "jpeg_noise": (StdlibClient, body(noise_frames(args.image_size, 1))),
-            "jpeg_httpx": (HttpxClient, payload),
+            "jpeg": ("neon", StdlibClient, payload),
+            "raw": ("neon", StdlibClient, body(frames[:1], "raw")),
+            "jpeg_noise": ("neon", StdlibClient, body(noise_frames(args.image_size, 1))),
+            "jpeg_httpx": ("neon", HttpxClient, payload),
+            "floor": ("floor", StdlibClient, payload),
         }
         single = overhead(ckpt, variants, args.rounds, args.overhead_requests)
         window = body(frames)
@@ -307,13 +352,15 @@ def main() -> None:
     n = args.rounds * args.overhead_requests
     for name, r in single.items():
         client = "httpx" if name.endswith("_httpx") else "http.client"
+        inside = "; inside the server (Server-Timing p50): " + ", ".join(
+            f"{p} {r[f'overhead_{p}_ms_p50']}" for p in PARTS if f"overhead_{p}_ms_p50" in r
+        )
         print(
             f"{name:10} ({r['payload_kb']} kB body, {client}, {n} requests): round trip p50 "
             f"{r['round_trip_ms_p50']} ms, server overhead p50 {r['server_overhead_ms_p50']} ms "
             f"(p99 {r['server_overhead_ms_p99']}; round p50s {r['server_overhead_ms_round_p50_min']}-"
-            f"{r['server_overhead_ms_round_p50_max']}); inside the server (Server-Timing p50): "
-            + ", ".join(f"{p} {r[f'overhead_{p}_ms_p50']}" for p in PARTS)
-            + " ms; the rest is the client, loopback TCP and aiohttp's request handling"
+            f"{r['server_overhead_ms_round_p50_max']})"
+            + (inside + " ms" if name != "floor" else ": bare aiohttp + model thread, this machine's floor")
         )
     for phase, r in phases.items():
         print(

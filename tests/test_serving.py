@@ -235,3 +235,20 @@ def test_an_image_in_another_format_is_refused_naming_the_camera(server):
     doc["observation"][CAM] = {"encoding": "png", "data": base64.b64encode(buf.getvalue()).decode()}
     r = post_json(server, doc)
     assert r.status_code == 422 and r.json()["field"] == CAM and "GIF" in r.json()["error"]
+
+
+def test_a_jpeg_declaring_more_pixels_than_the_limit_is_refused_before_decoding(server):
+    import base64
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (64, 48)).save(buf, format="JPEG")
+    data = bytearray(buf.getvalue())
+    sof = data.index(b"\xff\xc0")
+    data[sof + 5 : sof + 9] = (60000).to_bytes(2, "big") + (50000).to_bytes(2, "big")  # 9 GB of pixels
+    doc = request()
+    doc["observation"][CAM] = {"encoding": "jpeg", "data": base64.b64encode(bytes(data)).decode()}
+    r = post_json(server, doc)
+    assert r.status_code == 422 and r.json()["field"] == CAM and "50000x60000" in r.json()["error"]

@@ -32,6 +32,8 @@ from PIL import Image, UnidentifiedImageError
 from torchvision.io import ImageReadMode, decode_image
 from torchvision.transforms.v2.functional import resize
 
+from .jpeg_header import is_jpeg, jpeg_size
+
 JSON, MSGPACK = "application/json", "application/msgpack"
 MAX_SIDE = 4096
 ENCODINGS = ("jpeg", "png", "raw")
@@ -81,22 +83,32 @@ def _bytes(field: str, data) -> bytes:
 
 
 def _decode_encoded(field: str, enc: str, data: bytes) -> torch.Tensor:
-    """JPEG/PNG bytes -> (3, H, W) uint8. PIL reads only the header (size limit, format); libjpeg-turbo /
-    libpng through torchvision decode the pixels straight into a tensor, skipping PIL's copy."""
+    """JPEG/PNG bytes -> (3, H, W) uint8, the size limit checked from the header before any pixel is
+    decoded. A JPEG (what robots send) has its header read by `jpeg_size`; anything else by PIL
+    (format, mode). libjpeg-turbo / libpng through torchvision decode the pixels into a tensor."""
     try:
-        with Image.open(io.BytesIO(data)) as im:
-            if im.width > MAX_SIDE or im.height > MAX_SIDE:
-                raise WireError(field, f"image is {im.width}x{im.height}; at most {MAX_SIDE} per side")
-            fmt = im.format
-            if fmt not in ("JPEG", "PNG"):
-                raise WireError(field, f"data is a {fmt} image; send jpeg, png or raw frames")
-            if fmt == "PNG" and im.mode not in ("RGB", "RGBA", "L", "LA"):
-                return torch.from_numpy(np.asarray(im.convert("RGB")).copy()).permute(2, 0, 1)  # palette etc.
+        if is_jpeg(data):
+            size = jpeg_size(data)
+            if size is None:
+                raise WireError(field, f"data is not a decodable {enc} image (no JPEG frame header)")
+            _check_size(field, *size)
+        else:
+            with Image.open(io.BytesIO(data)) as im:
+                _check_size(field, im.width, im.height)
+                if im.format not in ("JPEG", "PNG"):
+                    raise WireError(field, f"data is a {im.format} image; send jpeg, png or raw frames")
+                if im.format == "PNG" and im.mode not in ("RGB", "RGBA", "L", "LA"):  # palette etc.
+                    return torch.from_numpy(np.asarray(im.convert("RGB")).copy()).permute(2, 0, 1)
         return decode_image(torch.frombuffer(bytearray(data), dtype=torch.uint8), mode=ImageReadMode.RGB)
     except WireError:
         raise
     except (UnidentifiedImageError, OSError, ValueError, RuntimeError, Image.DecompressionBombError):
         raise WireError(field, f"data is not a decodable {enc} image") from None
+
+
+def _check_size(field: str, width: int, height: int) -> None:
+    if not (0 < width <= MAX_SIDE and 0 < height <= MAX_SIDE):
+        raise WireError(field, f"image is {width}x{height}; at most {MAX_SIDE} per side")
 
 
 def decode_frame(field: str, frame, size: int) -> torch.Tensor:
