@@ -12,8 +12,8 @@ JPEG, as raw uint8 pixels, and as a JPEG of uniform noise (JPEG's worst case), e
 client (the standard library's http.client, one kept-alive connection), and the JPEG frame from
 httpx (NeonClient's transport); and, for scale, the same request to a bare aiohttp server that
 only hands a pre-decoded window to the same model thread (`serve_floor`: this machine's floor for
-any HTTP server with a model thread). In-process `predict_action_chunk` on the same observation is timed in
-the same run for reference. Then N httpx clients hammer the server for the given time, each sending
+any HTTP server with a model thread). In-process `predict_action_chunk` on the same observation is
+timed in every round for reference (this machine slows down under sustained load). Then N httpx clients hammer the server for the given time, each sending
 the whole 4-frame JPEG window of sim frames as `NeonClient` does: once with micro-batching off
 (`--max-batch 1`) and once with it on (`--max-batch N`), same payload.
 Last line: JSON with the headline figures.
@@ -33,7 +33,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import httpx
 import msgpack
@@ -46,6 +46,7 @@ from lerobot_policy_neon.evaluation.checkpoint import load_policy
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
 from lerobot_policy_neon.serving.background import free_port
+from lerobot_policy_neon.serving.batching import model_thread
 from lerobot_policy_neon.serving.server import PolicyWorker, parse_server_timing
 from lerobot_policy_neon.serving.wire import decode_body
 
@@ -146,19 +147,20 @@ def serve_floor(ckpt: str, port: int) -> None:
     stacking, scaling, pre, policy, post), the answer in msgpack. No decoding, validation, sessions,
     metrics or queue limit. Its overhead is this machine's floor for any such server."""
     import asyncio
-    from concurrent.futures import ThreadPoolExecutor
 
     from aiohttp import web
 
-    policy, pre, post = load_policy(ckpt)
-    worker, model_thread = PolicyWorker(policy, pre, post, ckpt), ThreadPoolExecutor(1)
+    model = model_thread()  # as neon serve: the thread that loads the policy runs it
+    policy, pre, post = model.submit(load_policy, ckpt).result()
+    worker = PolicyWorker(policy, pre, post, ckpt)
     size, n = policy.config.image_size, policy.config.n_obs_frames
-    obs = {CAM: [torch.zeros(3, size, size, dtype=torch.uint8)] * n, "observation.state": torch.zeros(17)}
+    frame = torch.from_numpy(np.zeros((3, size, size), np.uint8))  # numpy: no torch kernel on this thread
+    obs = {CAM: [frame] * n, "observation.state": torch.from_numpy(np.zeros(17, np.float32))}
     obs["task"] = "push the block to the goal"
 
     async def predict(request: web.Request) -> web.Response:
         await request.read()
-        out = await asyncio.get_running_loop().run_in_executor(model_thread, worker.predict, dict(obs))
+        out = await asyncio.get_running_loop().run_in_executor(model, worker.predict, dict(obs))
         return web.Response(body=msgpack.packb(out), content_type=HEADERS["Accept"])
 
     async def health(_: web.Request) -> web.Response:
@@ -238,15 +240,24 @@ class HttpxClient:
         self.http.close()
 
 
-def overhead(ckpt: str, variants: dict[str, tuple[str, type, bytes]], rounds: int, requests: int) -> dict:
+def overhead(
+    ckpt: str,
+    variants: dict[str, tuple[str, type, bytes]],
+    rounds: int,
+    requests: int,
+    in_process: Callable[[], float],
+) -> tuple[dict, list[float]]:
     """One client at a time, back to back, the variants (server, client, payload) interleaved round by
     round: round trip, the overhead (round trip minus the model time the server reports) and, from
-    `neon serve`, its Server-Timing parts."""
+    `neon serve`, its Server-Timing parts. Each round also times `in_process` (seconds per call):
+    this machine's speed drifts with its load history, so the reference is measured alongside."""
     rows: dict[str, list[tuple[float, float, dict]]] = {name: [] for name in variants}
     round_p50: dict[str, list[float]] = {name: [] for name in variants}
+    reference: list[float] = []
     floor_cmd = [sys.executable, __file__, "--serve-floor", ckpt]
     with served(neon_serve(ckpt)) as neon, served(floor_cmd) as floor:
         for _ in range(rounds):
+            reference += [in_process() for _ in range(requests)]
             for name, (server, client_type, payload) in variants.items():
                 client, got = client_type(neon if server == "neon" else floor), []
                 client.post(payload)  # connect and warm up outside the timing
@@ -255,17 +266,19 @@ def overhead(ckpt: str, variants: dict[str, tuple[str, type, bytes]], rounds: in
                     data, timing = client.post(payload)
                     rt = time.perf_counter() - t
                     inference_s = msgpack.unpackb(data)["inference_ms"] / 1e3
-                    got.append((rt, rt - inference_s, parse_server_timing(timing or "")))
+                    got.append((rt, inference_s, parse_server_timing(timing or "")))
                 client.close()
                 rows[name] += got
-                round_p50[name].append(statistics.median(o for _, o, _ in got))
+                round_p50[name].append(statistics.median(rt - m for rt, m, _ in got))
     report = {}
     for name, got in rows.items():
+        over = [rt - m for rt, m, _ in got]
         report[name] = {
             "payload_kb": round(len(variants[name][2]) / 1024, 1),
             "round_trip_ms_p50": ms([rt for rt, _, _ in got], 0.5),
-            "server_overhead_ms_p50": ms([o for _, o, _ in got], 0.5),
-            "server_overhead_ms_p99": ms([o for _, o, _ in got], 0.99),
+            "server_model_ms_p50": ms([m for _, m, _ in got], 0.5),
+            "server_overhead_ms_p50": ms(over, 0.5),
+            "server_overhead_ms_p99": ms(over, 0.99),
             "server_overhead_ms_round_p50_min": ms(round_p50[name], 0.0),
             "server_overhead_ms_round_p50_max": ms(round_p50[name], 1.0),
         }
@@ -274,7 +287,7 @@ def overhead(ckpt: str, variants: dict[str, tuple[str, type, bytes]], rounds: in
                 f"overhead_{p}_ms_p50": round(statistics.median(t[p] for _, _, t in got), 3) for p in PARTS
             }
             report[name].update(parts)
-    return report
+    return report, reference
 
 
 def model_batches(prometheus: str) -> dict[int, int]:
@@ -316,12 +329,13 @@ def main() -> None:
                 {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
             )
         )
-        in_process = []
-        for i in range(3 + max(args.rounds * args.overhead_requests, 5)):  # 3 warm-up calls
+        for _ in range(3):  # warm-up
+            policy.predict_action_chunk(batch)
+
+        def in_process() -> float:
             t = time.perf_counter()
             policy.predict_action_chunk(batch)
-            if i >= 3:
-                in_process.append(time.perf_counter() - t)
+            return time.perf_counter() - t
 
         variants = {
             "jpeg": ("neon", StdlibClient, payload),
@@ -330,7 +344,7 @@ def main() -> None:
             "jpeg_httpx": ("neon", HttpxClient, payload),
             "floor": ("floor", StdlibClient, payload),
         }
-        single = overhead(ckpt, variants, args.rounds, args.overhead_requests)
+        single, reference = overhead(ckpt, variants, args.rounds, args.overhead_requests, in_process)
         window = body(frames)
         phases = {
             "unbatched": load(ckpt, window, args.clients, args.seconds, max_batch=1),
@@ -340,7 +354,7 @@ def main() -> None:
     report = {
         "backbone": args.backbone,
         "image_px": args.image_size,
-        "in_process_predict_ms_p50": ms(in_process, 0.5),
+        "in_process_predict_ms_p50": ms(reference, 0.5),
         **{f"{name}_{k}": v for name, r in single.items() for k, v in r.items()},
         "clients": args.clients,
         **{f"{phase}_{k}": v for phase, r in phases.items() for k, v in r.items()},
@@ -357,7 +371,7 @@ def main() -> None:
         )
         print(
             f"{name:10} ({r['payload_kb']} kB body, {client}, {n} requests): round trip p50 "
-            f"{r['round_trip_ms_p50']} ms, server overhead p50 {r['server_overhead_ms_p50']} ms "
+            f"{r['round_trip_ms_p50']} ms (model {r['server_model_ms_p50']}), server overhead p50 {r['server_overhead_ms_p50']} ms "
             f"(p99 {r['server_overhead_ms_p99']}; round p50s {r['server_overhead_ms_round_p50_min']}-"
             f"{r['server_overhead_ms_round_p50_max']})"
             + (inside + " ms" if name != "floor" else ": bare aiohttp + model thread, this machine's floor")

@@ -252,3 +252,24 @@ def test_a_jpeg_declaring_more_pixels_than_the_limit_is_refused_before_decoding(
     doc["observation"][CAM] = {"encoding": "jpeg", "data": base64.b64encode(bytes(data)).decode()}
     r = post_json(server, doc)
     assert r.status_code == 422 and r.json()["field"] == CAM and "50000x60000" in r.json()["error"]
+
+
+def test_a_frame_of_another_size_is_resized_on_the_model_thread_as_the_client_would(server):
+    import base64
+
+    import numpy as np
+    import torch
+    from serving_helpers import frame
+    from torchvision.transforms.v2.functional import resize
+
+    def raw_window(img: np.ndarray) -> dict:
+        data = base64.b64encode(img.tobytes()).decode()
+        doc = request(window=True)
+        doc["observation"][CAM] = [{"encoding": "raw", "data": data, "shape": list(img.shape)}] * 4
+        return doc
+
+    big = frame(seed=3, size=96)[:80]  # 80 x 96, not the policy's 64 x 64
+    small = resize(torch.from_numpy(big).permute(2, 0, 1), [64, 64], antialias=True).permute(1, 2, 0)
+    got, ref = post_json(server, raw_window(big)), post_json(server, raw_window(small.contiguous().numpy()))
+    assert got.status_code == 200 and got.json()["actions"] == ref.json()["actions"]
+    assert got.json()["actions"] != post_json(server, raw_window(frame(seed=4))).json()["actions"]

@@ -27,6 +27,13 @@ class _Pending:
     loop: asyncio.AbstractEventLoop
 
 
+def model_thread() -> ThreadPoolExecutor:
+    """The single thread a served policy runs on. Load the policy on it too: torch's OpenMP pool is
+    per calling thread, and with a second thread's pool alive (e.g. the main thread's, from loading)
+    libgomp stops spinning between parallel regions, which made the CPU preset's forward 2x slower."""
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="neon-model")
+
+
 def batch_signature(obs: dict) -> tuple | None:
     """Requests with equal signatures can share one forward; None: this request runs alone.
 
@@ -45,11 +52,18 @@ def batch_signature(obs: dict) -> tuple | None:
 class MicroBatcher:
     """Runs `run_batch(list_of_obs) -> list_of_results` on one thread, batching what has queued up."""
 
-    def __init__(self, run_batch: Callable[[list[dict]], list[dict]], max_batch: int = 1):
+    def __init__(
+        self,
+        run_batch: Callable[[list[dict]], list[dict]],
+        max_batch: int = 1,
+        executor: ThreadPoolExecutor | None = None,
+    ):
+        """`executor`: the one-thread executor to run the model on (default: a new one); pass the one
+        that loaded the policy (see `server.model_thread`)."""
         if max_batch < 1:
             raise ValueError(f"max_batch must be at least 1, got {max_batch}")
         self.run_batch, self.max_batch = run_batch, max_batch
-        self.executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="neon-model")
+        self.executor = executor or model_thread()
         self._pending: deque[_Pending] = deque()
         self._lock = threading.Lock()
         self.batch_sizes: dict[int, int] = {}  # batch size -> forwards run with it

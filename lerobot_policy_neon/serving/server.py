@@ -13,14 +13,16 @@ import asyncio
 import hmac
 import ipaddress
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import torch
 from aiohttp import web
+from torchvision.transforms.v2.functional import resize
 
 from .. import __version__
 from ..g1.embodiment import unit_of
-from .batching import MicroBatcher
+from .batching import MicroBatcher, model_thread
 from .sessions import SessionWindows, session_id
 from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
 
@@ -103,9 +105,7 @@ class PolicyWorker:
         }
 
     def decode(self, doc: dict) -> dict:
-        obs = decode_observation(
-            doc, self.cameras, self.state_dim, self.image_size, self.policy.config.n_obs_frames
-        )
+        obs = decode_observation(doc, self.cameras, self.state_dim, self.policy.config.n_obs_frames)
         for cam in self.cameras:
             if isinstance(obs[cam], list) and len(obs[cam]) != self.policy.config.n_obs_frames:
                 raise WireError(cam, f"a window must hold exactly {self.policy.config.n_obs_frames} frames")
@@ -172,9 +172,17 @@ class PolicyWorker:
         return result
 
     def stacked_windows(self, obs: dict) -> dict:
-        """Frame windows (lists of (3, H, W) frames) -> (T, 3, H, W) tensors. This runs on the model
-        thread: in-process, the policy stacks its own frame window inside `predict_action_chunk`."""
-        return {**obs, **{c: torch.stack(obs[c]) for c in self.cameras if isinstance(obs[c], list)}}
+        """Frames at the policy's image size, windows (lists of (3, H, W) frames) stacked to (T, 3, H, W).
+        This runs on the model thread: in-process, the policy resizes and stacks its own frame window
+        inside `predict_action_chunk`."""
+        size = (self.image_size, self.image_size)
+
+        def sized(frame: torch.Tensor) -> torch.Tensor:
+            return frame if frame.shape[-2:] == size else resize(frame, list(size), antialias=True)
+
+        frames = {c: obs[c] if isinstance(obs[c], list) else [obs[c]] for c in self.cameras}
+        stacked = {c: torch.stack([sized(f) for f in frames[c]]) for c in self.cameras}
+        return {**obs, **{c: stacked[c] if isinstance(obs[c], list) else stacked[c][0] for c in self.cameras}}
 
     def scaled_frames(self, batch: dict) -> dict:
         """uint8 camera frames -> floats in [0, 1], the policy's input (LeRobot scales the same way)."""
@@ -227,8 +235,10 @@ def build_app(
     queue_size: int = 8,
     max_body_mb: float = 16,
     max_batch: int = 1,
+    executor: ThreadPoolExecutor | None = None,
 ) -> web.Application:
-    model = MicroBatcher(worker.predict_batch, max_batch)
+    """`executor`: the model thread (`batching.model_thread`) that loaded the worker's policy."""
+    model = MicroBatcher(worker.predict_batch, max_batch, executor)
     cfg = worker.policy.config
     windows = SessionWindows(worker.cameras, cfg.n_obs_frames, cfg.frame_stride)
     metrics = Metrics(batch_sizes=model.batch_sizes)
@@ -338,13 +348,15 @@ def serve(
         )
     from ..evaluation.checkpoint import load_policy
 
-    policy, pre, post = load_policy(policy_path, device)
+    executor = model_thread()  # loads the policy and then runs it (see model_thread)
+    policy, pre, post = executor.submit(load_policy, policy_path, device).result()
     app = build_app(
         PolicyWorker(policy, pre, post, str(policy_path)),
         token=token,
         queue_size=queue_size,
         max_body_mb=max_body_mb,
         max_batch=max_batch,
+        executor=executor,
     )
     print(f"neon serve: {policy_path} on http://{host}:{port}", flush=True)
     web.run_app(app, host=host, port=port, print=None, access_log=None)

@@ -30,7 +30,6 @@ import numpy as np
 import torch
 from PIL import Image, UnidentifiedImageError
 from torchvision.io import ImageReadMode, decode_image
-from torchvision.transforms.v2.functional import resize
 
 from .jpeg_header import is_jpeg, jpeg_size
 
@@ -111,9 +110,10 @@ def _check_size(field: str, width: int, height: int) -> None:
         raise WireError(field, f"image is {width}x{height}; at most {MAX_SIDE} per side")
 
 
-def decode_frame(field: str, frame, size: int) -> torch.Tensor:
-    """One frame -> (3, size, size) uint8. Frames stay uint8 (a quarter of the bytes) until the model
-    thread stacks the window and scales it to [0, 1] floats, as an in-process caller does."""
+def decode_frame(field: str, frame) -> torch.Tensor:
+    """One frame -> (3, H, W) uint8. Frames stay uint8 (a quarter of the bytes) and at their size until
+    the model thread resizes, stacks and scales the window, as an in-process caller does; no torch
+    kernel runs on the event loop (see `batching.model_thread`)."""
     if not isinstance(frame, dict):
         raise WireError(
             field, f"a frame must be an object with 'encoding' and 'data', got {type(frame).__name__}"
@@ -139,12 +139,8 @@ def decode_frame(field: str, frame, size: int) -> torch.Tensor:
                 field, f"raw data has {len(data)} bytes, shape {shape} needs {shape[0] * shape[1] * 3}"
             )
         pixels = np.frombuffer(data, dtype=np.uint8).reshape(shape)
-        t = torch.from_numpy(pixels.transpose(2, 0, 1).copy())  # one pass: (H, W, 3) bytes -> (3, H, W)
-    else:
-        t = _decode_encoded(field, enc, data)
-    if t.shape[-2:] != (size, size):
-        t = resize(t, [size, size], antialias=True)
-    return t
+        return torch.from_numpy(pixels.transpose(2, 0, 1).copy())  # one pass: (H, W, 3) -> (3, H, W)
+    return _decode_encoded(field, enc, data)
 
 
 def decode_vector(field: str, values, width: int | None) -> torch.Tensor:
@@ -159,9 +155,7 @@ def decode_vector(field: str, values, width: int | None) -> torch.Tensor:
     return torch.tensor(values, dtype=torch.float32)
 
 
-def decode_observation(
-    doc: dict, cameras: list[str], state_dim: int, image_size: int, max_frames: int
-) -> dict:
+def decode_observation(doc: dict, cameras: list[str], state_dim: int, max_frames: int) -> dict:
     """A request document -> the policy's observation dict (unbatched), validated. A camera holds one
     (3, H, W) uint8 frame or a window: the list of its frames, oldest first (stacked on the model thread)."""
     obs = doc.get("observation")
@@ -182,7 +176,7 @@ def decode_observation(
             raise WireError(
                 cam, f"send one frame or a window of at most {max_frames} frames, got {len(frames)}"
             )
-        decoded = [decode_frame(cam, f, image_size) for f in frames]
+        decoded = [decode_frame(cam, f) for f in frames]
         out[cam] = decoded if isinstance(value, list) else decoded[0]  # a window stays a list of frames
     out["observation.state"] = decode_vector("observation.state", obs.get("observation.state"), state_dim)
     if "observation.audio" in obs:
