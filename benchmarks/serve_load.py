@@ -317,25 +317,27 @@ def main() -> None:
     if args.quick:
         args.seconds, args.rounds, args.overhead_requests, args.clients = 2, 1, 3, 2
     torch.set_num_threads(2)
+    ref = model_thread()  # this process's torch work runs on one thread too, as in neon serve
     with tempfile.TemporaryDirectory() as tmp:
-        ckpt = checkpoint(args.backbone, args.image_size, tmp)
-        policy, pre, post = load_policy(ckpt)
+        ckpt = ref.submit(checkpoint, args.backbone, args.image_size, tmp).result()
+        policy, pre, post = ref.submit(load_policy, ckpt).result()
         frames = sim_frames(args.image_size, policy.config.n_obs_frames)
         payload = body(frames[:1])
         worker = PolicyWorker(policy, pre, post, tmp)  # the in-process reference on the same observation
         obs = worker.decode(decode_body(payload, HEADERS["Content-Type"]))
-        batch = pre(
-            worker.scaled_frames(
-                {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
-            )
-        )
-        for _ in range(3):  # warm-up
-            policy.predict_action_chunk(batch)
+        single_frame = {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
+        batch = ref.submit(lambda: pre(worker.scaled_frames(single_frame))).result()
 
-        def in_process() -> float:
+        def timed_call() -> float:
             t = time.perf_counter()
             policy.predict_action_chunk(batch)
             return time.perf_counter() - t
+
+        for _ in range(3):  # warm-up
+            ref.submit(timed_call).result()
+
+        def in_process() -> float:
+            return ref.submit(timed_call).result()
 
         variants = {
             "jpeg": ("neon", StdlibClient, payload),
