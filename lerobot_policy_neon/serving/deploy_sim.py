@@ -16,6 +16,7 @@ import numpy as np
 from ..evaluation.checkpoint import load_policy
 from ..sim.env import NeonG1Env
 from .background import ServerThread
+from .batching import model_thread
 from .client import NeonClient
 from .safety import SafetyConfig, SafetyLayer
 from .server import PolicyWorker, build_app
@@ -80,11 +81,12 @@ def deploy_sim(
     encoding: str = "jpeg",
     safety_config: SafetyConfig | None = None,
 ) -> dict:
-    policy, pre, post = load_policy(policy_path)
+    executor = model_thread()  # loads the policy and runs it, as in `neon serve`
+    policy, pre, post = executor.submit(load_policy, policy_path).result()
     worker = PolicyWorker(policy, pre, post, policy_path)
     size = image_size or policy.config.image_size
     env = NeonG1Env(task=task, image_size=size, control_mode=policy.config.control_mode)
-    with ServerThread(build_app(worker)) as server:
+    with ServerThread(build_app(worker, executor=executor)) as server:
         # lockstep: a new chunk exactly when the last one is used up, as in-process evaluation does
         lead = -0.5 / env.metadata["render_fps"] if lockstep else None
         client = NeonClient(
