@@ -254,13 +254,12 @@ def test_a_jpeg_declaring_more_pixels_than_the_limit_is_refused_before_decoding(
     assert r.status_code == 422 and r.json()["field"] == CAM and "50000x60000" in r.json()["error"]
 
 
-def test_a_frame_of_another_size_is_resized_on_the_model_thread_as_the_client_would(server):
+def test_a_frame_of_another_size_is_resized_to_the_policys_as_pil_resizes_it(server):
     import base64
 
     import numpy as np
-    import torch
+    from PIL import Image
     from serving_helpers import frame
-    from torchvision.transforms.v2.functional import resize
 
     def raw_window(img: np.ndarray) -> dict:
         data = base64.b64encode(img.tobytes()).decode()
@@ -268,8 +267,8 @@ def test_a_frame_of_another_size_is_resized_on_the_model_thread_as_the_client_wo
         doc["observation"][CAM] = [{"encoding": "raw", "data": data, "shape": list(img.shape)}] * 4
         return doc
 
-    big = frame(seed=3, size=96)[:80]  # 80 x 96, not the policy's 64 x 64
-    small = resize(torch.from_numpy(big).permute(2, 0, 1), [64, 64], antialias=True).permute(1, 2, 0)
-    got, ref = post_json(server, raw_window(big)), post_json(server, raw_window(small.contiguous().numpy()))
+    big = np.ascontiguousarray(frame(seed=3, size=96)[:80])  # 80 x 96, not the policy's 64 x 64
+    small = np.asarray(Image.fromarray(big).resize((64, 64), Image.Resampling.BILINEAR))
+    got, ref = post_json(server, raw_window(big)), post_json(server, raw_window(small))
     assert got.status_code == 200 and got.json()["actions"] == ref.json()["actions"]
     assert got.json()["actions"] != post_json(server, raw_window(frame(seed=4))).json()["actions"]

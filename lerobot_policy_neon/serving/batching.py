@@ -28,9 +28,10 @@ class _Pending:
 
 
 def model_thread() -> ThreadPoolExecutor:
-    """The single thread a served policy runs on. Load the policy on it too: torch's OpenMP pool is
-    per calling thread, and with a second thread's pool alive (e.g. the main thread's, from loading)
-    libgomp stops spinning between parallel regions, which made the CPU preset's forward 2x slower."""
+    """The single thread a served policy runs on. Load the policy on it too, and run no torch kernel on
+    other threads: torch's OpenMP pool is per calling thread, and with a second pool alive (e.g. the
+    main thread's, from loading) libgomp manages more threads than CPUs and spins 100 times instead of
+    300,000 between parallel regions, which made the CPU preset's forward up to 2x slower."""
     return ThreadPoolExecutor(max_workers=1, thread_name_prefix="neon-model")
 
 
@@ -59,7 +60,7 @@ class MicroBatcher:
         executor: ThreadPoolExecutor | None = None,
     ):
         """`executor`: the one-thread executor to run the model on (default: a new one); pass the one
-        that loaded the policy (see `server.model_thread`)."""
+        that loaded the policy (see `model_thread`)."""
         if max_batch < 1:
             raise ValueError(f"max_batch must be at least 1, got {max_batch}")
         self.run_batch, self.max_batch = run_batch, max_batch

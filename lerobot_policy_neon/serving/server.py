@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 
 import torch
 from aiohttp import web
-from torchvision.transforms.v2.functional import resize
 
 from .. import __version__
 from ..g1.embodiment import unit_of
@@ -105,7 +104,8 @@ class PolicyWorker:
         }
 
     def decode(self, doc: dict) -> dict:
-        obs = decode_observation(doc, self.cameras, self.state_dim, self.policy.config.n_obs_frames)
+        cfg = self.policy.config
+        obs = decode_observation(doc, self.cameras, self.state_dim, self.image_size, cfg.n_obs_frames)
         for cam in self.cameras:
             if isinstance(obs[cam], list) and len(obs[cam]) != self.policy.config.n_obs_frames:
                 raise WireError(cam, f"a window must hold exactly {self.policy.config.n_obs_frames} frames")
@@ -172,17 +172,9 @@ class PolicyWorker:
         return result
 
     def stacked_windows(self, obs: dict) -> dict:
-        """Frames at the policy's image size, windows (lists of (3, H, W) frames) stacked to (T, 3, H, W).
-        This runs on the model thread: in-process, the policy resizes and stacks its own frame window
-        inside `predict_action_chunk`."""
-        size = (self.image_size, self.image_size)
-
-        def sized(frame: torch.Tensor) -> torch.Tensor:
-            return frame if frame.shape[-2:] == size else resize(frame, list(size), antialias=True)
-
-        frames = {c: obs[c] if isinstance(obs[c], list) else [obs[c]] for c in self.cameras}
-        stacked = {c: torch.stack([sized(f) for f in frames[c]]) for c in self.cameras}
-        return {**obs, **{c: stacked[c] if isinstance(obs[c], list) else stacked[c][0] for c in self.cameras}}
+        """Frame windows (lists of (3, H, W) frames) -> (T, 3, H, W) tensors. This runs on the model
+        thread: in-process, the policy stacks its own frame window inside `predict_action_chunk`."""
+        return {**obs, **{c: torch.stack(obs[c]) for c in self.cameras if isinstance(obs[c], list)}}
 
     def scaled_frames(self, batch: dict) -> dict:
         """uint8 camera frames -> floats in [0, 1], the policy's input (LeRobot scales the same way)."""

@@ -110,10 +110,11 @@ def _check_size(field: str, width: int, height: int) -> None:
         raise WireError(field, f"image is {width}x{height}; at most {MAX_SIDE} per side")
 
 
-def decode_frame(field: str, frame) -> torch.Tensor:
-    """One frame -> (3, H, W) uint8. Frames stay uint8 (a quarter of the bytes) and at their size until
-    the model thread resizes, stacks and scales the window, as an in-process caller does; no torch
-    kernel runs on the event loop (see `batching.model_thread`)."""
+def decode_frame(field: str, frame, size: int) -> torch.Tensor:
+    """One frame -> (3, size, size) uint8. Frames stay uint8 (a quarter of the bytes) until the model
+    thread stacks the window and scales it, as an in-process caller does. A frame of another size is
+    resized here with PIL (antialiased bilinear), not torch: no torch kernel runs on the event loop
+    (see `batching.model_thread`), and session windows hold frames of the policy's size only."""
     if not isinstance(frame, dict):
         raise WireError(
             field, f"a frame must be an object with 'encoding' and 'data', got {type(frame).__name__}"
@@ -139,8 +140,13 @@ def decode_frame(field: str, frame) -> torch.Tensor:
                 field, f"raw data has {len(data)} bytes, shape {shape} needs {shape[0] * shape[1] * 3}"
             )
         pixels = np.frombuffer(data, dtype=np.uint8).reshape(shape)
-        return torch.from_numpy(pixels.transpose(2, 0, 1).copy())  # one pass: (H, W, 3) -> (3, H, W)
-    return _decode_encoded(field, enc, data)
+        t = torch.from_numpy(pixels.transpose(2, 0, 1).copy())  # one pass: (H, W, 3) -> (3, H, W)
+    else:
+        t = _decode_encoded(field, enc, data)
+    if t.shape[-2:] != (size, size):
+        image = Image.fromarray(t.permute(1, 2, 0).numpy()).resize((size, size), Image.Resampling.BILINEAR)
+        t = torch.from_numpy(np.asarray(image).transpose(2, 0, 1).copy())
+    return t
 
 
 def decode_vector(field: str, values, width: int | None) -> torch.Tensor:
@@ -155,7 +161,9 @@ def decode_vector(field: str, values, width: int | None) -> torch.Tensor:
     return torch.tensor(values, dtype=torch.float32)
 
 
-def decode_observation(doc: dict, cameras: list[str], state_dim: int, max_frames: int) -> dict:
+def decode_observation(
+    doc: dict, cameras: list[str], state_dim: int, image_size: int, max_frames: int
+) -> dict:
     """A request document -> the policy's observation dict (unbatched), validated. A camera holds one
     (3, H, W) uint8 frame or a window: the list of its frames, oldest first (stacked on the model thread)."""
     obs = doc.get("observation")
@@ -176,7 +184,7 @@ def decode_observation(doc: dict, cameras: list[str], state_dim: int, max_frames
             raise WireError(
                 cam, f"send one frame or a window of at most {max_frames} frames, got {len(frames)}"
             )
-        decoded = [decode_frame(cam, f) for f in frames]
+        decoded = [decode_frame(cam, f, image_size) for f in frames]
         out[cam] = decoded if isinstance(value, list) else decoded[0]  # a window stays a list of frames
     out["observation.state"] = decode_vector("observation.state", obs.get("observation.state"), state_dim)
     if "observation.audio" in obs:
