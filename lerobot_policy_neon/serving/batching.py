@@ -31,7 +31,7 @@ def model_thread() -> ThreadPoolExecutor:
     """The single thread a served policy runs on. Load the policy on it too, and run no torch kernel on
     other threads: torch's OpenMP pool is per calling thread, and with a second pool alive (e.g. the
     main thread's, from loading) libgomp manages more threads than CPUs and spins 100 times instead of
-    300,000 between parallel regions, which made the CPU preset's forward up to 2x slower."""
+    300,000 between parallel regions, which made the CPU preset's forward much slower (README)."""
     return ThreadPoolExecutor(max_workers=1, thread_name_prefix="neon-model")
 
 

@@ -107,8 +107,8 @@ class PolicyWorker:
         cfg = self.policy.config
         obs = decode_observation(doc, self.cameras, self.state_dim, self.image_size, cfg.n_obs_frames)
         for cam in self.cameras:
-            if isinstance(obs[cam], list) and len(obs[cam]) != self.policy.config.n_obs_frames:
-                raise WireError(cam, f"a window must hold exactly {self.policy.config.n_obs_frames} frames")
+            if isinstance(obs[cam], list) and len(obs[cam]) != cfg.n_obs_frames:
+                raise WireError(cam, f"a window must hold exactly {cfg.n_obs_frames} frames")
         rtc = doc.get("rtc")
         if rtc is not None and self.policy.config.use_relative_actions:
             raise WireError("rtc", "an RTC prefix needs a policy trained on absolute actions")
