@@ -55,6 +55,20 @@ def main(argv: list[str] | None = None) -> int:
     gimp.add_argument("src")
     gimp.add_argument("out")
     synth_cli.add_parser(sub)
+    sim = sub.add_parser("sim", help="the G1 sim's task suite")
+    sim_sub = sim.add_subparsers(dest="sim_command", required=True)
+    rec = sim_sub.add_parser("record", help="record a suite's multi-task dataset with the scripted expert")
+    rec.add_argument(
+        "--suite", required=True, help="g1_spatial, g1_object, g1_goal, g1_long, g1_loco, g1_all, or a task"
+    )
+    rec.add_argument("--episodes", type=int, required=True, help="episodes per task")
+    rec.add_argument(
+        "--out", required=True, help="root of the LeRobot v3 dataset to write (resumes if interrupted)"
+    )
+    rec.add_argument("--repo-id", default=None, help="default: neon/<suite>")
+    rec.add_argument("--image-size", type=int, default=128)
+    rec.add_argument("--seed", type=int, default=0)
+    rec.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     soup = sub.add_parser("soup", help="combine datasets of several robots into one G1-layout dataset")
     soup_sub = soup.add_subparsers(dest="soup_command", required=True)
     sb = soup_sub.add_parser("build", help="build the dataset a recipe describes (see soup/recipe.py)")
@@ -151,6 +165,20 @@ def main(argv: list[str] | None = None) -> int:
         return policy_server_main(rest)
     if args.command == "synth":
         return synth_cli.run(args)
+    if args.command == "sim":
+        from .sim.record import record_suite
+
+        r = record_suite(
+            args.suite,
+            args.episodes,
+            args.out,
+            image_size=args.image_size,
+            seed=args.seed,
+            workers=args.workers,
+            repo_id=args.repo_id,
+        )
+        print(json.dumps(r, indent=2))
+        return 0
     if args.command == "soup":
         from .soup.build import build_soup
         from .soup.recipe import load_recipe

@@ -1,10 +1,14 @@
 """`make demo`: the main job on its embedded default, end to end on a CPU.
 
-1. record scripted-expert episodes of the G1 `reach` task in the MuJoCo sim (LeRobot v3 dataset),
-2. cache the frozen CPU backbone's features (MobileNetV2 + MiniLM) with `neon cache-features`,
+One multi-task policy for a spatial task (`reach_point`: the marker anywhere, hold it) and a
+language task (`touch_object`: touch the named one of four shuffled objects):
+1. record scripted-expert episodes of both tasks in the MuJoCo sim (one LeRobot v3 dataset),
+2. cache the frozen CPU backbone's features (MobileNetV2 + MiniLM word tokens),
 3. train Neon's decoder from the cache with the unchanged `lerobot-train`,
-4. evaluate the trained checkpoint and an untrained one (same config, random decoder) with
-   `lerobot-eval --env.type=neon_g1` on the same held-out seeds, and print both success rates.
+4. evaluate with `lerobot-eval --env.task=reach_point,touch_object` on held-out seeds, and measure
+   on the same seeds what the scripted expert, a blind expert, a language-blind expert and chance get,
+5. one scene, two instructions: the trained policy on the same scene told to touch two different
+   objects, each run saved as a video, with what it touched.
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ import sys
 import time
 from pathlib import Path
 
-REPO = "neon/sim_reach"
-TASK = "reach"
+REPO = "neon/demo_suite"
+TASKS = ("reach_point", "touch_object")
+EVAL_SEED = 5000
 PRESET = Path(__file__).resolve().parents[1] / "configs" / "cpu_demo.json"  # the CPU preset the demo trains
 
 
@@ -39,70 +44,82 @@ def _policy_config(preset: dict, **overrides):
     return NeonConfig(**{**{k: v for k, v in preset["policy"].items() if k != "type"}, **overrides})
 
 
-def _untrained_checkpoint(preset: dict, cache: Path, dataset_root: Path, out: Path) -> Path:
-    """The same policy config with a freshly initialised decoder: the baseline the demo must beat."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
-
-    from .data.feature_cache import fill_features
-    from .modeling_neon import NeonPolicy
-    from .processor_neon import make_neon_pre_post_processors
-
-    meta = LeRobotDatasetMetadata(REPO, root=dataset_root)
-    cfg = _policy_config(preset, feature_cache=str(cache))
-    fill_features(cfg, meta)
-    policy = NeonPolicy(cfg, dataset_meta=meta)
-    pre, post = make_neon_pre_post_processors(cfg, meta.stats)
-    for obj in (policy, pre, post):
-        obj.save_pretrained(out)
-    return out
+def _per_task_success(eval_info: dict) -> dict[str, float]:
+    """eval_info.json's per-group success, keyed by task (each task is its own group here)."""
+    return {group: info["pc_success"] / 100 for group, info in eval_info["per_group"].items()}
 
 
-def _eval(ckpt: Path, out: Path, n_episodes: int, seed: int, image_size: int) -> dict:
-    _cli(
-        "lerobot-eval",
-        [
-            f"--policy.path={ckpt}",
-            "--env.type=neon_g1",
-            f"--env.task={TASK}",
-            f"--env.image_size={image_size}",
-            f"--eval.n_episodes={n_episodes}",
-            "--eval.batch_size=10",
-            f"--output_dir={out}",
-            "--policy.device=cpu",
-            f"--seed={seed}",
-        ],
-    )
-    return json.loads((out / "eval_info.json").read_text())["overall"]
+def two_instructions(ckpt: Path, out: Path, image_size: int, seed: int = EVAL_SEED) -> list[dict]:
+    """The same touch_object scene told to touch two different objects; a video of each run."""
+    from lerobot.utils.io_utils import write_video
+
+    from .evaluation.policy_actor import PolicyActor
+    from .sim.env import NeonG1Env
+
+    env = NeonG1Env(task="touch_object", image_size=image_size, render_size=384)
+    actor = PolicyActor(str(ckpt))
+    env.reset(seed=seed)
+    named = env.task_obj.slots()["object"]
+    other = next(a for a in env.task_obj.alternatives() if a["object"] != named)
+    runs = []
+    out.mkdir(parents=True, exist_ok=True)
+    for slots in (env.task_obj.slots(), other):
+        obs, info = env.reset(seed=seed, options={"slots": slots})
+        actor.reset(env)
+        frames = [env.render()]
+        for _ in range(env.task_obj.max_steps):
+            obs, _, done, _, info = env.step(actor.act(env, obs))
+            frames.append(env.render())
+            if done:
+                break
+        path = out / f"touch_{slots['object'].replace(' ', '_')}.mp4"
+        write_video(path, frames, fps=env.metadata["render_fps"])
+        executed = (info.get("executed") or {}).get("object")
+        runs.append(
+            {
+                "instruction": env.task_description,
+                "success": bool(info["is_success"]),
+                "touched": executed,
+                "video": str(path),
+            }
+        )
+    env.close()
+    return runs
 
 
 def run_demo(
     out: str,
     steps: int | None = None,
     extra: list[str] | None = None,
-    episodes: int = 150,
+    episodes: int = 100,
     eval_episodes: int = 50,
 ) -> int:
     from .data.feature_cache import build_feature_cache
-    from .sim.record import record_expert
+    from .evaluation.suite_baselines import KINDS, measure
+    from .sim.record import record_suite
 
     t_start = time.perf_counter()
     preset = _preset()
     image = preset["policy"]["image_size"]
     steps = steps or preset["steps"]
     work = Path(out)
-    data, cache, train, evals = work / "sim_reach", work / "cache", work / "train", work / "eval"
+    data, cache, train, evals = work / "data", work / "cache", work / "train", work / "eval"
     for p in (data, cache, train, evals):
         shutil.rmtree(p, ignore_errors=True)
+    shutil.rmtree(work / ".data.parts", ignore_errors=True)
 
-    print(f"[1/4] recording {episodes} expert episodes of '{TASK}' in the G1 sim", flush=True)
-    counts = record_expert(data, TASK, episodes, image_size=image, seed=1000, repo_id=REPO)
-    print(counts, flush=True)
+    print(
+        f"[1/5] recording {episodes} expert episodes of each of {', '.join(TASKS)} in the G1 sim", flush=True
+    )
+    print(
+        record_suite(",".join(TASKS), episodes, data, image_size=image, seed=1000, repo_id=REPO), flush=True
+    )
 
-    print(f"[2/4] caching the frozen backbone's features ({preset['policy']['backbone']})", flush=True)
+    print(f"[2/5] caching the frozen backbone's features ({preset['policy']['backbone']})", flush=True)
     build_feature_cache(_policy_config(preset), REPO, data, cache)
 
     print(
-        f"[3/4] training the decoder from the cache: lerobot-train --config_path={PRESET.name} ({steps} steps)",
+        f"[3/5] training the decoder from the cache: lerobot-train --config_path={PRESET.name} ({steps} steps)",
         flush=True,
     )
     _cli(
@@ -121,25 +138,52 @@ def run_demo(
     )
     ckpt = train / "checkpoints" / "last" / "pretrained_model"
 
-    print(f"[4/4] evaluating in the sim with lerobot-eval ({eval_episodes} held-out seeds each)", flush=True)
-    trained = _eval(ckpt, evals / "trained", eval_episodes, seed=5000, image_size=image)
-    untrained_ckpt = _untrained_checkpoint(preset, cache, data, work / "untrained")
-    untrained = _eval(untrained_ckpt, evals / "untrained", eval_episodes, seed=5000, image_size=image)
+    print(
+        f"[4/5] evaluating with lerobot-eval on {eval_episodes} held-out seeds per task, and the baselines",
+        flush=True,
+    )
+    _cli(
+        "lerobot-eval",
+        [
+            f"--policy.path={ckpt}",
+            "--env.type=neon_g1",
+            f"--env.task={','.join(TASKS)}",
+            f"--env.image_size={image}",
+            f"--eval.n_episodes={eval_episodes}",
+            "--eval.batch_size=10",
+            f"--output_dir={evals}",
+            "--policy.device=cpu",
+            f"--seed={EVAL_SEED}",
+        ],
+    )
+    trained = _per_task_success(json.loads((evals / "eval_info.json").read_text()))
+    baselines = measure(list(TASKS), eval_episodes, EVAL_SEED, progress=False)
+
+    print("[5/5] one scene, two instructions", flush=True)
+    runs = two_instructions(ckpt, evals / "two_instructions", image)
+
+    print("\n=== Neon demo ===")
+    print(f"success over {eval_episodes} held-out episodes per task (seeds {EVAL_SEED}+):")
+    print(f"| task | axis | Neon | {' | '.join(KINDS)} | chance |")
+    print("|---|---|---|" + "---|" * (len(KINDS) + 1))
+    for task in TASKS:
+        b = baselines[task]
+        cells = " | ".join(f"{b[k]:.0%}" for k in KINDS)
+        print(f"| {task} | {b['axis']} | {trained[task]:.0%} | {cells} | {b['chance']:.0%} |")
+    for r in runs:
+        print(
+            f"told {r['instruction']!r}: touched {r['touched'] or 'nothing'}"
+            f"{' (success)' if r['success'] else ''} -> {r['video']}"
+        )
+    print(f"checkpoint: {ckpt}\nevaluation videos: {evals / 'videos'}")
     report = {
-        "task": TASK,
-        "eval_episodes": eval_episodes,
-        "trained_pc_success": trained["pc_success"],
-        "untrained_pc_success": untrained["pc_success"],
+        "tasks": {
+            t: {"neon": trained[t], **{k: baselines[t][k] for k in KINDS}, "chance": baselines[t]["chance"]}
+            for t in TASKS
+        },
+        "two_instructions": [{k: r[k] for k in ("instruction", "touched", "success")} for r in runs],
         "train_steps": steps,
         "demo_wall_clock_min": round((time.perf_counter() - t_start) / 60, 1),
     }
-    print("\n=== Neon demo ===")
-    print(
-        f"success on '{TASK}' over {eval_episodes} held-out episodes: trained {trained['pc_success']:.0f}% vs "
-        f"untrained {untrained['pc_success']:.0f}%"
-    )
-    print(f"checkpoint: {ckpt}")
-    videos = trained.get("video_paths") or []
-    print(f"evaluation videos: {Path(videos[0]).parent if videos else evals / 'trained' / 'videos'}")
     print(json.dumps(report))
     return 0

@@ -18,6 +18,7 @@ from .model.backbones import build_backbone, detect_family, has_pretrained_sourc
 from .model.backbones.base import resize_frames
 from .model.flow import FlowHead
 from .model.frame_window import FrameWindow
+from .model.fusion import LanguageFusion
 from .model.golf import GolfHead
 from .model.layers import MLPEncoder
 from .model.modalities import ModalityTokens
@@ -37,6 +38,10 @@ class NeonPolicy(PreTrainedPolicy):
         config.validate_features()
         if dataset_meta is not None:
             _check_action_names(config, dataset_meta)
+            if config.paraphrase_prob > 0 and not config.paraphrases and dataset_meta.root is not None:
+                from .data.phrasings import phrasing_groups
+
+                config.paraphrases = phrasing_groups(dataset_meta.root)
         self.config = config
         # With a cache, a backbone rebuildable from its public source is only built when live frames
         # arrive (eval, serving); a random twin is built now, since its weights go into the checkpoint.
@@ -47,6 +52,10 @@ class NeonPolicy(PreTrainedPolicy):
             hidden = self.cache.hidden_size
         d = config.hidden_dim
         self.token_proj = nn.Sequential(nn.Linear(hidden, d), nn.RMSNorm(d))
+        # families with their own instruction encoder: image tokens are conditioned on the words here
+        self.separates_text = _family(config) == "torchvision"
+        if self.separates_text:
+            self.fusion = LanguageFusion(config.language_fusion, d, config.n_heads)
         self.state_dim = config.input_features[OBS_STATE].shape[-1]
         self.proprio = MLPEncoder(self.state_dim, d)
         self.native_audio = config.use_audio and _family(config) == "qwen2_5_omni"
@@ -88,18 +97,20 @@ class NeonPolicy(PreTrainedPolicy):
                     "training from a feature cache needs the batch's dataset frame 'index' (LeRobot "
                     "datasets provide it) or the camera frames themselves"
                 )
+            text = self._paraphrase(text)
             views = self.cache.random_views(len(text)) if self.training else None
-            tokens, mask = self.cache.lookup(
-                batch["index"], text, self.config.observation_delta_indices, views
-            )
+            deltas = self.config.observation_delta_indices
+            if self.separates_text:
+                parts = self.cache.lookup_split(batch["index"], text, deltas, views)
+            else:
+                parts = self.cache.lookup(batch["index"], text, deltas, views)
             device = self.token_proj[0].weight.device
-            memory, mask = self._add_audio(
-                self.token_proj(tokens.to(device)), mask.to(device), self._audio(batch)
-            )
+            memory, mask = self._fuse(*(p.to(device) for p in parts))
+            memory, mask = self._add_audio(memory, mask, self._audio(batch))
             memory, mask = self._add_modalities(memory, mask, batch)
         else:
             frames, state, text = self._inputs(batch, live=False)
-            memory, mask = self._memory(frames, text, self._audio(batch), batch)
+            memory, mask = self._memory(frames, self._paraphrase(text), self._audio(batch), batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
         per_sample = self.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
@@ -217,9 +228,35 @@ class NeonPolicy(PreTrainedPolicy):
             raise KeyError(
                 f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
             )
-        tokens, mask = self.backbone(frames, text, audio if self.native_audio else None)
-        memory, mask = self._add_audio(self.token_proj(tokens.float()), mask, audio)
+        if self.separates_text:
+            memory, mask = self._fuse(*self.backbone.split(frames, text))
+        else:
+            memory, mask = self._fuse(*self.backbone(frames, text, audio if self.native_audio else None))
+        memory, mask = self._add_audio(memory, mask, audio)
         return self._add_modalities(memory, mask, batch or {})
+
+    def _fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor]:
+        """Backbone output -> decoder memory: (tokens, mask) projected; or (image tokens, mask, word
+        tokens, mask) projected, the image tokens conditioned on the words, then side by side."""
+        if len(parts) == 2:
+            return self.token_proj(parts[0].float()), parts[1]
+        img, img_mask, txt, txt_mask = parts
+        img, txt = self.token_proj(img.float()), self.token_proj(txt.float())
+        img = self.fusion(img, txt, txt_mask)
+        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
+
+    def _paraphrase(self, text: list[str]) -> list[str]:
+        """Training only: swap instructions for other phrasings of the same meaning."""
+        table, p = self.config.paraphrases, self.config.paraphrase_prob
+        if not (self.training and table and p > 0):
+            return text
+        out = []
+        for t in text:
+            alts = table.get(t)
+            if alts and torch.rand(()) < p:
+                t = alts[int(torch.randint(len(alts), ()))]
+            out.append(t)
+        return out
 
     def _add_modalities(self, memory: Tensor, mask: Tensor, batch: dict) -> tuple[Tensor, Tensor]:
         """Append one token per enabled extra modality (its encoding or its absent embedding)."""

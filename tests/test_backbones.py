@@ -158,7 +158,7 @@ def test_unknown_tiny_and_torchvision_arch():
 
     class Cfg:
         backbone, backbone_family, backbone_revision = "torchvision:vgg11", None, None
-        text_encoder, pretrained_backbone_weights, token_pool = "tiny:bert", False, 1
+        text_encoder, pretrained_backbone_weights, token_pool, text_tokens = "tiny:bert", False, 1, True
 
     with pytest.raises(ValueError, match="mobilenet_v2"):
         build_backbone(Cfg)

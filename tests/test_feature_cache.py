@@ -171,6 +171,10 @@ def test_pooled_tokens_match_live_and_are_part_of_the_identity(cache, toy_datase
     live = NeonPolicy(cfg)
     tok_live, _ = live.backbone(live._inputs(b, live=False)[0], b["task"])
     tok_cache, _ = pooled.lookup(b["index"], b["task"], cfg.observation_delta_indices)
-    full, _ = FeatureCache(cache).lookup(b["index"], b["task"], cfg.observation_delta_indices)
-    assert tok_cache.shape[1] - 1 == (full.shape[1] - 1) // 4  # 2x2 pooling: a quarter of the image tokens
+    img_pool, _, txt_pool, _ = pooled.lookup_split(b["index"], b["task"], cfg.observation_delta_indices)
+    img_full, _, txt_full, _ = FeatureCache(cache).lookup_split(
+        b["index"], b["task"], cfg.observation_delta_indices
+    )
+    assert img_pool.shape[1] == img_full.shape[1] // 4  # 2x2 pooling: a quarter of the image tokens
+    torch.testing.assert_close(txt_pool, txt_full)  # the words are not pooled
     torch.testing.assert_close(tok_cache, tok_live, rtol=2e-3, atol=2e-3)

@@ -3,7 +3,8 @@
 Layout of a cache directory:
     cache.json                 identity (everything that changes the features) + layout
     shard-00000.safetensors    fp16 features of `shard_size` consecutive dataset frames
-    text.safetensors           sentence embeddings per task string (per-frame families)
+    text.safetensors           instruction states per task string, word pieces or one pooled
+                               vector (per-frame families), with the phrasings training may swap in
     dataset/                   the dataset's metadata and tables without its videos: a LeRobot v3
                                dataset `lerobot-train --dataset.root=<cache>/dataset` loads without
                                decoding a single video frame
@@ -35,7 +36,7 @@ from tqdm import tqdm
 from ..model.backbones.base import resize_frames
 from .augment import augment
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the text store holds per-token states
 CACHE_FILE = "cache.json"
 STORE_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
 
@@ -145,7 +146,9 @@ def build_feature_cache(
     progress: bool = True,
     augment_views: int = 0,
 ) -> Path:
-    """Compute (or finish computing) the cache; returns its directory. Refuses a stale cache."""
+    """Compute (or finish computing) the cache; returns its directory. Refuses a stale cache.
+    Instructions are encoded for the dataset's tasks and every phrasing training may swap in for
+    them (data/phrasings.py)."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from ..model.backbones import build_backbone
@@ -243,10 +246,17 @@ def build_feature_cache(
         torch.distributed.barrier()  # every rank's shards are on disk before rank 0 seals the cache
     if rank == 0:
         if backbone.per_frame and not (out / "text.safetensors").is_file():
-            tasks = sorted(meta_ds.meta.tasks.index.tolist())
+            from .phrasings import phrasing_groups
+
+            swaps = {p for group in phrasing_groups(root).values() for p in group}
+            tasks = sorted(set(meta_ds.meta.tasks.index.tolist()) | swaps)
             with torch.no_grad():
-                emb = backbone.embed_text(tasks).to(dtype).cpu()
-            _atomic_save({"embeddings": emb}, out / "text.safetensors", {"tasks": json.dumps(tasks)})
+                states, mask = backbone.embed_text(tasks)
+            _atomic_save(
+                {"states": states.to(dtype).cpu(), "lengths": mask.sum(1).cpu()},
+                out / "text.safetensors",
+                {"tasks": json.dumps(tasks)},
+            )
         _write_videoless_dataset(Path(root), out / "dataset", policy_cfg.cameras)
     if rank == 0 and all(_shard_path(out, k).is_file() for k in range(layout.num_shards)):
         cams = {c: list(meta_ds.meta.features[c]["shape"]) for c in policy_cfg.cameras}
@@ -322,6 +332,7 @@ class FeatureCache:
             "image_size": cfg.image_size,
             "text_encoder": cfg.text_encoder if cfg.backbone.startswith("torchvision:") else None,
             "token_pool": cfg.token_pool if self.layout.per_frame else None,
+            "text_tokens": cfg.text_tokens if self.layout.per_frame else None,
             "cameras": list(cfg.cameras),
             "n_obs_frames": cfg.n_obs_frames,
             "frame_stride": cfg.frame_stride,
@@ -332,6 +343,7 @@ class FeatureCache:
             "select_layer": bb.get("select_layer", cfg.select_layer),
             "text_encoder": bb.get("text_encoder") if cfg.backbone.startswith("torchvision:") else None,
             "token_pool": bb.get("token_pool", 1) if self.layout.per_frame else None,
+            "text_tokens": bb.get("text_tokens", False) if self.layout.per_frame else None,
             "image_size": self.identity["image_size"],
             "cameras": self.identity["cameras"],
             "n_obs_frames": self.identity["n_obs_frames"],
@@ -367,16 +379,26 @@ class FeatureCache:
             out.append(self._shard(k).get_slice(name)[i - k * s : i - k * s + 1])
         return out
 
-    def text_embeddings(self, tasks: list[str]) -> torch.Tensor:
+    def text_states(self, tasks: list[str]) -> tuple[torch.Tensor, torch.Tensor]:
+        """Instruction states (B, L, C) and mask (B, L) as the backbone's `embed_text` gives them."""
+        from ..model.backbones.sentence_encoder import pad_tokens
+
+        missing = [t for t in tasks if t not in self.texts()]
+        if missing:
+            raise KeyError(
+                f"instruction(s) {missing} are not in feature cache {self.path}; it holds the dataset's "
+                f"tasks and the phrasings given when it was built"
+            )
+        return pad_tokens([self.texts()[t] for t in tasks])
+
+    def texts(self) -> dict[str, torch.Tensor]:
+        """Every instruction the cache holds, with its (L, C) states."""
         if self._text is None:
             with safe_open(str(self.path / "text.safetensors"), "pt") as f:
                 names = json.loads(f.metadata()["tasks"])
-                emb = f.get_tensor("embeddings")
-            self._text = dict(zip(names, emb, strict=True))
-        missing = [t for t in tasks if t not in self._text]
-        if missing:
-            raise KeyError(f"task(s) {missing} are not in feature cache {self.path}")
-        return torch.stack([self._text[t] for t in tasks])
+                states, lengths = f.get_tensor("states"), f.get_tensor("lengths")
+            self._text = {n: states[i, : int(lengths[i])] for i, n in enumerate(names)}
+        return self._text
 
     def random_views(self, n: int) -> torch.Tensor | None:
         """One stored view per sample (0 is the unaugmented frame), for training; None if none stored."""
@@ -387,19 +409,28 @@ class FeatureCache:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Backbone tokens and mask for the windows ending at dataset frames `index` (B,); `views`
         picks a stored augmented view per sample (default: view 0, the frames themselves)."""
-        from ..model.backbones.torchvision_cnn import TorchvisionBackbone
-
-        index = index.reshape(-1).long().cpu()
         if self.layout.per_frame:
-            win = _window_indices(index, deltas, _episode_bounds(index, self.layout.episodes))  # (B, T)
-            rows = torch.cat(self._rows(win.reshape(-1), "features"))  # (B*T, [views,] V, n, C)
-            if self.layout.views > 1:
-                pick = torch.zeros(len(index), dtype=torch.long) if views is None else views.long()
-                rows = rows[torch.arange(rows.shape[0]), pick.repeat_interleave(win.shape[1])]
-            feats = rows.reshape(*win.shape, *rows.shape[1:]).float()
-            return TorchvisionBackbone.assemble(feats, self.text_embeddings(tasks).float())
+            img, img_mask, txt, txt_mask = self.lookup_split(index, tasks, deltas, views)
+            return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
+        index = index.reshape(-1).long().cpu()
         feats, masks = self._rows(index, "features"), self._rows(index, "mask")
         n = max(f.shape[1] for f in feats)
         tokens = torch.cat([torch.nn.functional.pad(f, (0, 0, 0, n - f.shape[1])) for f in feats]).float()
         mask = torch.cat([torch.nn.functional.pad(m, (0, n - m.shape[1])) for m in masks])
         return tokens, mask
+
+    def lookup_split(
+        self, index: torch.Tensor, tasks: list[str], deltas: list[int], views: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per-frame caches: image tokens, mask, instruction tokens, mask (as `encode_split`)."""
+        from ..model.backbones.torchvision_cnn import TorchvisionBackbone
+
+        index = index.reshape(-1).long().cpu()
+        win = _window_indices(index, deltas, _episode_bounds(index, self.layout.episodes))  # (B, T)
+        rows = torch.cat(self._rows(win.reshape(-1), "features"))  # (B*T, [views,] V, n, C)
+        if self.layout.views > 1:
+            pick = torch.zeros(len(index), dtype=torch.long) if views is None else views.long()
+            rows = rows[torch.arange(rows.shape[0]), pick.repeat_interleave(win.shape[1])]
+        feats = rows.reshape(*win.shape, *rows.shape[1:]).float()
+        states, mask = self.text_states(tasks)
+        return TorchvisionBackbone.assemble(feats, states.float(), mask)

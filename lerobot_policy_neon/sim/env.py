@@ -47,8 +47,10 @@ class NeonG1Env(gym.Env):
         render_mode: str = "rgb_array",
         variations=None,
         lidar: bool = False,
+        phrasing: str = "train",
     ):
         self.task_obj = make_task(task)
+        self.phrasing = phrasing
         if control_mode == "whole_body" and not self.task_obj.whole_body_ok:
             raise ValueError(
                 f"task {task!r} needs the locomotion commands; use control_mode arms_only or upper_body"
@@ -100,6 +102,8 @@ class NeonG1Env(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """options: "variation" (scene randomisation values to replay), "slots" (same scene, the
+        instruction names another of `task_obj.alternatives()`), "instruction" (this text instead)."""
         super().reset(seed=seed)
         variation = (options or {}).get("variation")
         if variation is not None or self.variation_ranges is not None:
@@ -115,7 +119,12 @@ class NeonG1Env(gym.Env):
         if not self.ix.planar:
             d.qpos[self.ix.free_qpos : self.ix.free_qpos + 7] = [0, 0, 0.79, 1, 0, 0, 0]
         d.ctrl[self.ix.act] = d.qpos[self.ix.qpos]
-        self.task_description = self.task_obj.reset(m, d, self.np_random)
+        self.task_description = self.task_obj.reset(m, d, self.np_random, self.phrasing)
+        if (options or {}).get("slots"):  # the same scene, the instruction naming something else
+            self.task_obj.choose(**options["slots"])
+            self.task_description = self.task_obj.restate()
+        if (options or {}).get("instruction") is not None:  # any text at all, e.g. nonsense
+            self.task_description = str(options["instruction"])
         if variation is not None:
             apply_to_scene(m, d, self.task_obj, variation)
         self.variation = variation
@@ -137,9 +146,10 @@ class NeonG1Env(gym.Env):
         for _ in range(self.n_substeps):
             mujoco.mj_step(self.model, d)
         self._steps += 1
-        success = self.task_obj.success(self.model, d)
+        success, failure = self.task_obj.check(self.model, d)
         fell = (not self.ix.planar) and self._fallen()
-        return self._obs(), float(success), bool(success or fell), False, self._info(success, fell)
+        done = bool(success or fell or failure)
+        return self._obs(), float(success), done, False, self._info(success, fell, failure)
 
     def render(self):
         return self._render("overview", self.render_size)
@@ -263,10 +273,12 @@ class NeonG1Env(gym.Env):
             obs["robot_state"] = extra
         return obs
 
-    def _info(self, success: bool, fell: bool = False) -> dict:
+    def _info(self, success: bool, fell: bool = False, failure: str | None = None) -> dict:
         return {
             "is_success": bool(success),
             "fell": bool(fell),
+            "failure": failure or ("fell" if fell else ""),
             "task": self.task_description,
+            "executed": self.task_obj.executed(success, failure),
             **self.task_obj.info(),
         }

@@ -1,6 +1,11 @@
 """`--env.type=neon_g1`: the G1 sim as a LeRobot EnvConfig, plus its gymnasium registrations.
 
-Kept free of MuJoCo imports (tasks.py needs only numpy): every LeRobot CLI imports this at start-up.
+`--env.task` names one task (`reach_point`, ...) or a suite (`g1_spatial`, `g1_object`, `g1_goal`,
+`g1_long`, `g1_loco`, `g1_all`): a suite evaluates one policy on each of its tasks, returned as
+LeRobot's LIBERO env does, {suite: {task id: vector env}} with task ids in the order of
+`sim/suites.py`, so `eval_info.json` has per-task, per-suite and overall success.
+
+Kept free of MuJoCo imports (tasks need only numpy): every LeRobot CLI imports this at start-up.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from ..g1.embodiment import action_names
+from .suites import is_suite, suite_groups, suite_tasks
 from .tasks import TASKS  # numpy only
 
 TASK_NAMES = tuple(TASKS)
@@ -32,7 +38,8 @@ for _task in TASK_NAMES:
 @EnvConfig.register_subclass("neon_g1")
 @dataclass
 class NeonG1EnvConfig(EnvConfig):
-    task: str | None = "reach"
+    task: str | None = "reach_point"
+    phrasing: str = "train"  # "heldout": instructions in phrasings no recording uses
     fps: int = 10
     control_mode: str = "arms_only"
     image_size: int = 128
@@ -45,10 +52,12 @@ class NeonG1EnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.task not in TASK_NAMES:
-            raise ValueError(
-                f"--env.task={self.task!r} is not a neon_g1 task; expected one of {list(TASK_NAMES)}"
-            )
+        try:
+            suite_groups(self.task)
+        except ValueError as e:
+            raise ValueError(f"--env.task={self.task!r}: {e}") from None
+        if self.phrasing not in ("train", "heldout"):
+            raise ValueError(f"--env.phrasing={self.phrasing!r}; expected 'train' or 'heldout'")
         dims = len(action_names(self.control_mode))
         self.features = {
             ACTION: PolicyFeature(FeatureType.ACTION, (dims,)),
@@ -78,13 +87,34 @@ class NeonG1EnvConfig(EnvConfig):
     def package_name(self) -> str:
         return "lerobot_policy_neon.sim.env_config"
 
+    def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        """One vector env per task of the suite (or of the single task), keyed {suite: {id: env}}."""
+        if not is_suite(self.task):
+            return super().create_envs(n_envs, use_async_envs)
+        env_cls = gym.vector.AsyncVectorEnv if (use_async_envs and n_envs > 1) else gym.vector.SyncVectorEnv
+        extra = {"context": "forkserver"} if env_cls is gym.vector.AsyncVectorEnv else {}
+        out: dict[str, dict[int, gym.vector.VectorEnv]] = {}
+        for suite, tasks in suite_groups(self.task).items():
+            out[suite] = {}
+            for tid, task in enumerate(tasks):
+                kwargs = {**self.gym_kwargs, "max_episode_steps": self.episode_length or TASK_STEPS[task]}
+
+                def make(task=task, kwargs=kwargs):
+                    return gym.make(f"neon_g1/{task}", disable_env_checker=self.disable_env_checker, **kwargs)
+
+                out[suite][tid] = env_cls(
+                    [make for _ in range(n_envs)], autoreset_mode=gym.vector.AutoresetMode.SAME_STEP, **extra
+                )
+        return out
+
     @property
     def gym_id(self) -> str:
-        return f"neon_g1/{self.task}"
+        return f"neon_g1/{suite_tasks(self.task)[0]}"  # a suite's first task (create_envs makes them all)
 
     @property
     def gym_kwargs(self) -> dict:
         return {
+            "phrasing": self.phrasing,
             "control_mode": self.control_mode,
             "fps": self.fps,
             "image_size": self.image_size,
@@ -92,5 +122,5 @@ class NeonG1EnvConfig(EnvConfig):
             "eef_state": self.eef_state,
             "lidar": self.lidar,
             "render_size": self.render_size,
-            "max_episode_steps": self.episode_length or TASK_STEPS[self.task],
+            "max_episode_steps": self.episode_length or TASK_STEPS[suite_tasks(self.task)[0]],
         }

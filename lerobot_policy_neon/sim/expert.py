@@ -18,6 +18,11 @@ JOINT_SPEED = 3.0  # rad/s, IK velocity limit on arm joints
 IK_ITERS = 3
 
 
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 class ScriptedExpert:
     def __init__(self, model, control_mode: str, control_dt: float):
         self.model, self.dt, self.names = model, control_dt, action_names(control_mode)
@@ -54,7 +59,7 @@ class ScriptedExpert:
             max_step = HAND_SPEED * self.dt
             if np.linalg.norm(step) > max_step:
                 step = step / np.linalg.norm(step) * max_step
-            rot = mink.SO3.from_matrix(data.body("pelvis").xmat.reshape(3, 3))
+            rot = mink.SO3.from_matrix(data.body("pelvis").xmat.reshape(3, 3) @ _rot_z(wp.yaw.get(side, 0.0)))
             frame_task.set_target(mink.SE3.from_rotation_and_translation(rot, hand + step))
         for _ in range(IK_ITERS):
             vel = mink.solve_ik(

@@ -2,13 +2,14 @@
 
 Feature keys match what `lerobot-eval --env.type=neon_g1` feeds a policy, and the state/action
 names follow LeRobot's unitree_g1 keys, so the same training command works on sim and real data.
+`record_suite` (`neon sim record`) records every task of a suite into one multi-task dataset,
+resumable and in parallel (it runs on the synthetic-data generator with no scene variations).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from ..g1.embodiment import action_names
@@ -49,43 +50,6 @@ def dataset_features(
     return feats
 
 
-def frame_from_obs(obs: dict, action: np.ndarray, task: str) -> dict:
-    frame = {f"observation.images.{c}": img for c, img in obs["pixels"].items()}
-    frame["observation.state"] = obs["agent_pos"].astype(np.float32)
-    for key, value in obs.get("robot_state", {}).items():  # eef_state, lidar
-        frame[f"observation.{key}"] = np.asarray(value, dtype=np.float32)
-    frame["action"] = np.asarray(action, dtype=np.float32)
-    frame["task"] = task
-    return frame
-
-
-def actor_episode(
-    env, actor, seed: int, options: dict | None = None, settle_steps: int = 0
-) -> tuple[list[dict], bool]:
-    """One episode from `env.reset(seed)` driven by `actor` (reset(env), act(env, obs)):
-    LeRobot frames and the success flag. With `settle_steps`, recording goes on that many steps
-    after success, holding the last targets, so the transitions that completed the task are
-    followed by frames showing it (an inverse dynamics model needs the frame after an action to
-    label it)."""
-    obs, _ = env.reset(seed=seed, options=options)
-    actor.reset(env)
-    frames, reached, extra, info, action = [], False, 0, {"is_success": False}, None
-    for _ in range(env.task_obj.max_steps + settle_steps):
-        if not reached and len(frames) >= env.task_obj.max_steps:
-            break  # out of time: settle steps only follow a success
-        action = action if reached else actor.act(env, obs)  # settling holds the last targets
-        frames.append(frame_from_obs(obs, action, env.task_description))
-        obs, _, _, _, info = env.step(action)
-        if info.get("fell"):
-            break
-        if reached or info["is_success"]:
-            if extra >= settle_steps:
-                break
-            reached, extra = True, extra + 1
-    # success is judged on the state the recording ends in (what a replay of it must reproduce)
-    return frames, bool(info["is_success"]) and not info.get("fell")
-
-
 def record_expert(
     root: str | Path,
     task: str,
@@ -107,6 +71,7 @@ def record_expert(
 
     from .env import NeonG1Env
     from .expert import ExpertActor
+    from .rollout import run_episode
 
     env = NeonG1Env(
         task=task, control_mode=control_mode, fps=fps, image_size=image_size, eef_state=eef_state, lidar=lidar
@@ -126,10 +91,10 @@ def record_expert(
     seed_i = seed
     bar = tqdm(total=n_episodes, desc=f"recording {task}", disable=not progress)
     while kept < n_episodes:
-        frames, success = actor_episode(env, expert, seed_i)
+        episode = run_episode(env, expert, seed_i, record=True)
         seed_i += 1
-        if success or not only_successes:
-            for f in frames:
+        if episode.success or not only_successes:
+            for f in episode.frames:
                 ds.add_frame(f)
             ds.save_episode()
             kept += 1
@@ -144,3 +109,35 @@ def record_expert(
     ds.finalize()
     env.close()
     return {"episodes": kept, "expert_failures_skipped": failed, "frames": ds.num_frames}
+
+
+def record_suite(
+    suite: str,
+    episodes_per_task: int,
+    out: str | Path,
+    *,
+    image_size: int = 128,
+    fps: int = 10,
+    seed: int = 0,
+    workers: int = 1,
+    control_mode: str = "arms_only",
+    repo_id: str | None = None,
+    progress: bool = True,
+) -> dict:
+    """One multi-task LeRobot dataset with `episodes_per_task` expert episodes of every task of
+    `suite` (a suite name, g1_all, or one task); instructions in the tasks' training phrasings,
+    `meta/provenance.jsonl` says per episode which task, seed, phrasing and meaning. An interrupted
+    run resumes with the parts it has."""
+    from ..synth.generate import generate
+    from ..synth.spec import SynthSpec, TaskSpec
+    from .suites import suite_tasks
+
+    spec = SynthSpec(
+        name=suite,
+        tasks=[TaskSpec(t, episodes_per_task) for t in suite_tasks(suite)],
+        seed=seed,
+        control_mode=control_mode,
+        fps=fps,
+        image_size=image_size,
+    )
+    return generate(spec, out, workers=workers, progress=progress, repo_id=repo_id or f"neon/{suite}")

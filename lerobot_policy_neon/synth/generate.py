@@ -50,7 +50,8 @@ def _generate_part(args) -> dict:
 
     from ..sim.env import NeonG1Env
     from ..sim.expert import ExpertActor
-    from ..sim.record import actor_episode, dataset_features
+    from ..sim.record import dataset_features
+    from ..sim.rollout import run_episode
     from .spec import spec_from_dict
 
     spec = spec_from_dict(spec_dict)
@@ -66,7 +67,7 @@ def _generate_part(args) -> dict:
     if tspec.templates:
         env.task_obj.templates = tuple(tspec.templates)
     if spec.policy:
-        from .actors import PolicyActor
+        from ..evaluation.policy_actor import PolicyActor
 
         actor = PolicyActor(spec.policy)
     else:
@@ -86,7 +87,8 @@ def _generate_part(args) -> dict:
     for slot in range(lo, hi):
         for attempt in range(spec.max_attempts):
             seed = slot_seed(spec.seed, task, slot, attempt)
-            frames, success = actor_episode(env, actor, seed, settle_steps=spec.settle_steps)
+            episode = run_episode(env, actor, seed, settle_steps=spec.settle_steps, record=True)
+            frames, success = episode.frames, episode.success
             if success or spec.keep_failures:
                 break
             failures += 1
@@ -107,6 +109,7 @@ def _generate_part(args) -> dict:
                 "instruction": env.task_description,
                 "variation": env.variation,
                 "task_info": env.task_obj.info(),
+                "slots": env.task_obj.slots(),  # what the instruction names: its meaning
                 "success": bool(success),
                 "steps": len(frames),
             }
@@ -119,15 +122,16 @@ def _generate_part(args) -> dict:
 
 
 def generate(
-    spec_path: str | Path,
+    spec: SynthSpec | str | Path,
     out: str | Path,
     workers: int = 1,
     progress: bool = True,
     repo_id: str | None = None,
 ) -> dict:
+    """Generate (or finish generating) the dataset a spec (or a spec YAML) describes."""
     from lerobot.datasets.aggregate import aggregate_datasets
 
-    spec = load_spec(spec_path)
+    spec = spec if isinstance(spec, SynthSpec) else load_spec(spec)
     out = Path(out)
     if out.exists():
         raise FileExistsError(f"{out} exists; choose a new folder (a finished dataset is never overwritten)")

@@ -28,8 +28,18 @@ from ..g1.embodiment import CONTROL_MODES
 from ..sim.tasks import TASKS
 from ..sim.variations import VariationRanges, ranges_from_dict
 
-PLACEHOLDERS = {"reach": {"hand"}, "push_color": {"color"}}
 CAMERAS = ("ego_view",)
+
+
+def placeholders(task: str) -> set[str]:
+    """The fields a task fills in its instruction templates ({hand}, {color}, {object}, ...)."""
+    cls = TASKS[task]
+    return {
+        f
+        for tpl in (*cls.templates, *cls.heldout_templates)
+        for _, f, _, _ in string.Formatter().parse(tpl)
+        if f
+    }
 
 
 @dataclass
@@ -87,7 +97,7 @@ def _task_spec(i: int, t) -> TaskSpec:
             f"{where}.templates",
             f"expected a non-empty list of strings, got {templates!r}",
         )
-        allowed = PLACEHOLDERS.get(name, set())
+        allowed = placeholders(name)
         for k, tpl in enumerate(templates):
             used = {f for _, f, _, _ in string.Formatter().parse(tpl) if f is not None}
             bad = sorted(used - allowed)

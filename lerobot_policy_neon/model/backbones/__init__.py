@@ -84,6 +84,7 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
                 name=cfg.backbone,
                 saved_processor=saved_processor,
                 token_pool=cfg.token_pool,
+                text_tokens=cfg.text_tokens,
             )
         arch = cfg.backbone.removeprefix("torchvision:")
         return TorchvisionBackbone(
@@ -93,6 +94,7 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
             name=cfg.backbone,
             saved_processor=saved_processor,
             token_pool=cfg.token_pool,
+            text_tokens=cfg.text_tokens,
         )
     return _hf_family_class(family)(
         cfg.backbone,

@@ -40,6 +40,10 @@ class Backbone(nn.Module):
     # True when a frame's features do not depend on the rest of the window (CNN per frame): the
     # feature cache then stores frames and assembles windows at lookup time.
     per_frame: bool = False
+    # True when the instruction has its own encoder (torchvision family): `encode_split` then
+    # returns image and instruction tokens apart, so the decoder can fuse them itself; the video
+    # language models fuse words and pixels inside the frozen model.
+    separates_text: bool = False
 
     def code_built_processor(self):
         """A tokenizer/processor built in code (tiny twins), saved into checkpoints; else None."""
@@ -51,6 +55,17 @@ class Backbone(nn.Module):
 
     def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         raise NotImplementedError
+
+    def encode_split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """(image tokens, mask, instruction tokens, mask) for families with `separates_text`."""
+        raise NotImplementedError(f"{self.family} fuses the instruction into its tokens itself")
+
+    def split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """`encode_split` without a graph when frozen."""
+        if self.frozen:
+            with torch.no_grad():
+                return self.encode_split(frames, text)
+        return self.encode_split(frames, text)
 
     def freeze(self) -> Backbone:
         for p in self.parameters():

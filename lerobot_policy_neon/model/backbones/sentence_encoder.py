@@ -11,6 +11,7 @@ from transformers.utils import logging as hf_logging
 from .tiny_tokenizer import build_char_tokenizer
 
 TINY_BERT = "tiny:bert"
+MAX_TOKENS = 64
 
 
 def _tiny_bert() -> tuple[nn.Module, object]:
@@ -29,9 +30,10 @@ def _tiny_bert() -> tuple[nn.Module, object]:
 
 
 class SentenceEncoder(nn.Module):
-    """Mean-pooled, L2-normalised sentence embedding (the sentence-transformers recipe).
+    """Mean-pooled, L2-normalised sentence embedding (the sentence-transformers recipe), or the
+    per-token states it pools (`token_states`), so a decoder can attend to single words.
 
-    Instructions repeat across a dataset, so embeddings are memoised per string.
+    Instructions repeat across a dataset, so both are memoised per string.
     """
 
     def __init__(self, name: str, revision: str | None = None, saved_tokenizer: str | None = None):
@@ -53,24 +55,46 @@ class SentenceEncoder(nn.Module):
             self.pretrained_source = True
         self.hidden_size = int(self.model.config.hidden_size)
         self._memo: dict[str, Tensor] = {}
+        self._token_memo: dict[str, Tensor] = {}
 
     @torch.no_grad()
-    def _embed(self, texts: list[str]) -> Tensor:
+    def _encode(self, texts: list[str]) -> tuple[Tensor, Tensor]:
         device = next(self.model.parameters()).device
-        enc = self.tokenizer(texts, padding=True, truncation=True, max_length=64, return_tensors="pt").to(
-            device
-        )
-        out = self.model(**enc).last_hidden_state
-        m = enc["attention_mask"].unsqueeze(-1).to(out.dtype)
-        return F.normalize((out * m).sum(1) / m.sum(1).clamp_min(1.0), dim=-1)
+        enc = self.tokenizer(texts, padding=True, truncation=True, max_length=MAX_TOKENS, return_tensors="pt")
+        enc = enc.to(device)
+        return self.model(**enc).last_hidden_state, enc["attention_mask"].bool()
+
+    def _fill(self, texts: list[str]) -> None:
+        new = sorted({t for t in texts if t not in self._memo})
+        if not new:
+            return
+        states, mask = self._encode(new)
+        m = mask.unsqueeze(-1).to(states.dtype)
+        pooled = F.normalize((states * m).sum(1) / m.sum(1).clamp_min(1.0), dim=-1)
+        for i, t in enumerate(new):
+            self._memo[t] = pooled[i]
+            self._token_memo[t] = states[i, mask[i]]  # its own tokens, [CLS] and [SEP] included
 
     def forward(self, texts: list[str]) -> Tensor:
-        new = sorted({t for t in texts if t not in self._memo})
-        if new:
-            for t, e in zip(new, self._embed(new), strict=True):
-                self._memo[t] = e
+        self._fill(texts)
         return torch.stack([self._memo[t] for t in texts])
 
+    def token_states(self, texts: list[str]) -> tuple[Tensor, Tensor]:
+        """(B, L, C) per-token states padded to the longest instruction, and the (B, L) mask."""
+        self._fill(texts)
+        return pad_tokens([self._token_memo[t] for t in texts])
+
     def _apply(self, fn, recurse=True):
-        self._memo.clear()  # device/dtype moves invalidate the memo
+        self._memo.clear()  # device/dtype moves invalidate the memos
+        self._token_memo.clear()
         return super()._apply(fn, recurse)
+
+
+def pad_tokens(rows: list[Tensor]) -> tuple[Tensor, Tensor]:
+    """Variable-length (L_i, C) rows -> (B, max L, C) zero-padded, and the (B, max L) mask."""
+    n = max(r.shape[0] for r in rows)
+    out = rows[0].new_zeros(len(rows), n, rows[0].shape[-1])
+    mask = torch.zeros(len(rows), n, dtype=torch.bool, device=rows[0].device)
+    for i, r in enumerate(rows):
+        out[i, : r.shape[0]], mask[i, : r.shape[0]] = r, True
+    return out, mask

@@ -1,9 +1,12 @@
 """CPU/edge family: a frozen ImageNet CNN per frame (spatial tokens) + a frozen sentence encoder.
 
 Token layout (hidden_size = C_img + 32 + C_text): image tokens carry CNN features, then a fixed
-sinusoidal code of (frame, camera, row, column), then zeros; the single instruction token carries
-zeros, then the sentence embedding. Disjoint channel blocks let one linear projection in the decoder
-treat both kinds of token, and the position code makes frame order visible to the decoder.
+sinusoidal code of (frame, camera, row, column), then zeros; instruction tokens carry zeros, then
+the sentence encoder's state of one word piece each (`text_tokens=True`, padding masked) or the one
+pooled sentence embedding (`text_tokens=False`). Disjoint channel blocks let one linear projection
+in the decoder treat both kinds of token, and the position code makes frame order visible to it.
+Image and instruction tokens are kept apart (`encode_split`) so the decoder can condition the
+image tokens on the words (model/fusion.py) after the frozen backbone, which keeps caches exact.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ def _sinusoid(idx: Tensor, dim: int) -> Tensor:
 class TorchvisionBackbone(Backbone):
     family = "torchvision"
     per_frame = True  # features of a frame do not depend on its window: the cache stores frames
+    separates_text = True  # instruction tokens come from their own encoder, after the image tokens
 
     def __init__(
         self,
@@ -46,6 +50,7 @@ class TorchvisionBackbone(Backbone):
         name: str | None = None,
         saved_processor: str | None = None,
         token_pool: int = 1,
+        text_tokens: bool = True,
     ):
         super().__init__()
         if arch not in ARCHS:
@@ -57,6 +62,7 @@ class TorchvisionBackbone(Backbone):
         self.arch, self.pretrained, self.name = arch, pretrained, name or f"torchvision:{arch}"
         self.trunk = trunk(model)
         self.token_pool = token_pool  # average-pool the feature map k x k: k^2 fewer tokens per frame
+        self.text_tokens = text_tokens
         self.text = SentenceEncoder(text_encoder, revision=text_revision, saved_tokenizer=saved_processor)
         self.c_img, self.c_text = channels, self.text.hidden_size
         self.hidden_size = channels + POS_DIM + self.c_text
@@ -78,6 +84,7 @@ class TorchvisionBackbone(Backbone):
             "text_encoder": self.text.name,
             "text_revision": self.text.revision,
             "token_pool": self.token_pool,
+            "text_tokens": self.text_tokens,
         }
 
     def encode_frames(self, frames: Tensor) -> Tensor:
@@ -89,26 +96,38 @@ class TorchvisionBackbone(Backbone):
             feat = torch.nn.functional.avg_pool2d(feat, self.token_pool, ceil_mode=True)
         return feat.flatten(2).transpose(1, 2).reshape(b, v, -1, self.c_img)
 
-    def embed_text(self, text: list[str]) -> Tensor:
-        return self.text(text)
+    def embed_text(self, text: list[str]) -> tuple[Tensor, Tensor]:
+        """Instruction states (B, L, C_text) and mask (B, L): word pieces, or L = 1 pooled vector."""
+        if self.text_tokens:
+            return self.text.token_states(text)
+        emb = self.text(text)[:, None]
+        return emb, torch.ones(emb.shape[:2], dtype=torch.bool, device=emb.device)
 
     @staticmethod
-    def assemble(frame_feats: Tensor, text_emb: Tensor) -> tuple[Tensor, Tensor]:
-        """Per-frame features (B, T, V, n, C_img) + sentence embeddings (B, C_text) -> tokens, mask."""
+    def assemble(
+        frame_feats: Tensor, text_states: Tensor, text_mask: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Per-frame features (B, T, V, n, C_img) + instruction states (B, L, C_text) -> image tokens,
+        their mask, instruction tokens, their mask (all in the shared hidden layout)."""
         b, t, v, n, c_img = frame_feats.shape
         side = round(n**0.5)
         img = frame_feats.reshape(b, t * v * n, c_img)
         pos = position_code(t, v, side, n // side, img.device).to(img.dtype).expand(b, -1, -1)
-        c_text = text_emb.shape[-1]
+        c_text = text_states.shape[-1]
         img_tokens = torch.cat([img, pos, img.new_zeros(b, img.shape[1], c_text)], dim=-1)
-        txt_token = torch.cat([img.new_zeros(b, 1, c_img + POS_DIM), text_emb.to(img.dtype)[:, None]], dim=-1)
-        tokens = torch.cat([img_tokens, txt_token], dim=1)
-        return tokens, torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device)
+        txt = text_states.to(img.dtype)
+        txt_tokens = torch.cat([img.new_zeros(*txt.shape[:2], c_img + POS_DIM), txt], dim=-1)
+        img_mask = torch.ones(img_tokens.shape[:2], dtype=torch.bool, device=img.device)
+        return img_tokens, img_mask, txt_tokens, text_mask.to(img.device)
 
-    def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
+    def encode_split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         b, t = frames.shape[:2]
         feats = self.encode_frames(frames.flatten(0, 1))
-        return self.assemble(feats.reshape(b, t, *feats.shape[1:]), self.embed_text(text))
+        return self.assemble(feats.reshape(b, t, *feats.shape[1:]), *self.embed_text(text))
+
+    def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        img, img_mask, txt, txt_mask = self.encode_split(frames, text)
+        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
 
 
 def position_code(t: int, v: int, h: int, w: int, device) -> Tensor:

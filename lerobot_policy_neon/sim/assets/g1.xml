@@ -143,7 +143,7 @@
                         <body name="left_wrist_yaw_link" pos="0.046 0 0">
                           <inertial pos="0.0708244 0.000191745 0.00161742" quat="0.510571 0.526295 0.468078 0.493188" mass="0.254576" diaginertia="0.000646113 0.000559993 0.000147566"/>
                           <joint name="left_wrist_yaw_joint" axis="0 0 1" range="-1.61443 1.61443" actuatorfrcrange="-5 5"/>
-                          <geom name="left_palm" type="box" size="0.045 0.025 0.035" pos="0.085 0 0" material="hand" friction="1.5 0.02 0.001"/>
+                          <geom name="left_palm" type="box" size="0.045 0.025 0.035" pos="0.085 0 0" material="hand" friction="0.6 0.02 0.001"/>
                           <site name="left_hand" pos="0.085 0 0"/>
                         </body>
                       </body>
@@ -179,7 +179,7 @@
                         <body name="right_wrist_yaw_link" pos="0.046 0 0">
                           <inertial pos="0.0708244 -0.000191745 0.00161742" quat="0.493188 0.468078 0.526295 0.510571" mass="0.254576" diaginertia="0.000646113 0.000559993 0.000147566"/>
                           <joint name="right_wrist_yaw_joint" axis="0 0 1" range="-1.61443 1.61443" actuatorfrcrange="-5 5"/>
-                          <geom name="right_palm" type="box" size="0.045 0.025 0.035" pos="0.085 0 0" material="hand" friction="1.5 0.02 0.001"/>
+                          <geom name="right_palm" type="box" size="0.045 0.025 0.035" pos="0.085 0 0" material="hand" friction="0.6 0.02 0.001"/>
                           <site name="right_hand" pos="0.085 0 0"/>
                         </body>
                       </body>

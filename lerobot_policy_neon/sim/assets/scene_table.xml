@@ -1,5 +1,5 @@
-<!-- Tabletop scene for reach, push, push_color and lift_box. Objects a task does not use are parked
-     on the floor behind the robot, out of the camera's view. Markers are mocap bodies without
+<!-- Tabletop scene for every table task. Objects a task does not use are parked
+     on the floor far behind the robot, out of the camera's view. Markers are mocap bodies without
      collisions, placed by the task at reset. -->
 <mujoco model="neon_g1_table">
   <include file="g1.xml"/>
@@ -19,6 +19,10 @@
     <body name="block_blue" pos="-2 0.5 0.03">
       <freejoint/>
       <geom type="box" size="0.025 0.025 0.025" mass="0.15" rgba="0.12 0.3 0.9 1" contype="1" conaffinity="3" friction="0.6 0.005 0.0001"/>
+    </body>
+    <body name="can_yellow" pos="-6 1 0.03">
+      <freejoint/>
+      <geom type="cylinder" size="0.025 0.03" mass="0.15" rgba="0.95 0.8 0.1 1" contype="1" conaffinity="3" friction="0.6 0.005 0.0001"/>
     </body>
     <body name="box" pos="-2.5 0 0.07">
       <freejoint/>

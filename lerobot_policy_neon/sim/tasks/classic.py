@@ -1,91 +1,26 @@
-"""G1 tasks: randomised initial state, several phrasings, a success test and a step limit.
-
-Each task also gives the scripted expert its plan: a list of task-space waypoints for the hands
-(or base velocity commands for walk_to), recomputed from the live scene every control step.
+"""The earlier tasks (reach, push, push_color, lift_box, walk_to), kept under their names for
+compatibility. A sceptical review showed they can be passed without looking or listening (success at
+one frame within 5 cm, goals always straight ahead, colour at chance): the task suite
+(`sim/suites.py`) is what results are reported on.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-TABLE_TOP = 0.75
-BLOCK_HALF = 0.025
-BOX_HALF = np.array([0.06, 0.1, 0.06])
-PALM_HALF = np.array([0.045, 0.025, 0.035])  # the paddle hand (box) on each wrist, in g1.xml
-PALM_HALF_HEIGHT = PALM_HALF[2]
-PARK = {"block_red": (-2.0, -0.5), "block_green": (-2.0, 0.0), "block_blue": (-2.0, 0.5), "box": (-2.5, 0.0)}
-COLORS = ("red", "green", "blue")
-# Ready pose for the hands before a task starts: in front of the robot, above the table.
-READY = {"left": np.array([0.16, 0.22, 0.86]), "right": np.array([0.16, -0.22, 0.86])}
-
-
-def set_free_body(model, data, body: str, pos, quat=(1, 0, 0, 0)) -> None:
-    adr = model.jnt_qposadr[model.body(body).jntadr[0]]
-    data.qpos[adr : adr + 3] = pos
-    data.qpos[adr + 3 : adr + 7] = quat
-    dof = model.jnt_dofadr[model.body(body).jntadr[0]]
-    data.qvel[dof : dof + 6] = 0.0
-
-
-def set_mocap(model, data, body: str, pos) -> None:
-    data.mocap_pos[model.body(body).mocapid[0]] = pos
-
-
-@dataclass
-class Waypoints:
-    """Hand targets (world frame) for the expert; None keeps a hand at its ready pose."""
-
-    left: np.ndarray | None = None
-    right: np.ndarray | None = None
-    base_cmd: np.ndarray | None = None  # (vx, vy, yaw_rate) for locomotion tasks
-
-
-class Task:
-    name = ""
-    scene = "table"
-    max_steps = 60
-    whole_body_ok = True
-    templates: tuple[str, ...] = ()
-
-    def reset(self, model, data, rng: np.random.Generator) -> str:
-        """Place objects; return the instruction."""
-        if self.scene == "table":
-            for body, (x, y) in PARK.items():
-                half = BOX_HALF[2] if body == "box" else BLOCK_HALF
-                set_free_body(model, data, body, (x, y, half + 0.001))
-            set_mocap(model, data, "line", (-2.0, -1.5, 0.001))
-        self.phase = 0
-        return self._reset(model, data, rng)
-
-    def _reset(self, model, data, rng) -> str:
-        raise NotImplementedError
-
-    def success(self, model, data) -> bool:
-        raise NotImplementedError
-
-    def plan(self, model, data) -> Waypoints:
-        raise NotImplementedError
-
-    def info(self) -> dict:
-        return {}
-
-    def _say(self, rng, **kw) -> str:
-        """Pick an instruction template (kept in `self.template` for provenance) and fill it."""
-        self.template = str(rng.choice(self.templates))
-        return self.template.format(**kw)
-
-    def objects(self) -> tuple[str, ...]:
-        """Free bodies the task uses (the others may be placed as distractors)."""
-        return ()
-
-    def shift(self, d: np.ndarray) -> None:
-        """Move the task's targets with a workspace shift `d` (m, world frame)."""
-
-
-def _hand(data, side: str) -> np.ndarray:
-    return data.site(f"{side}_hand").xpos.copy()
+from .base import (
+    BLOCK_HALF,
+    BOX_HALF,
+    COLORS,
+    PALM_HALF,
+    PALM_HALF_HEIGHT,
+    TABLE_TOP,
+    Task,
+    Waypoints,
+    set_free_body,
+    set_mocap,
+)
+from .base import hand_pos as _hand
 
 
 def _advance(task: Task, hand: np.ndarray, target: np.ndarray, tol: float = 0.025) -> None:
@@ -109,7 +44,6 @@ class Reach(Task):
             [rng.uniform(0.26, 0.36), sign * rng.uniform(-0.06, 0.2), rng.uniform(0.80, 0.92)]
         )
         set_mocap(model, data, "marker", self.target)
-        set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
         return self._say(rng, hand=self.hand)
 
     def success(self, model, data):
@@ -120,6 +54,15 @@ class Reach(Task):
 
     def info(self):
         return {"hand": self.hand, "target": self.target.tolist()}
+
+    def slots(self):
+        return {"hand": self.hand}
+
+    def alternatives(self):
+        return [{"hand": h} for h in ("left", "right")]
+
+    def choose(self, hand: str) -> None:
+        self.hand = hand
 
     def shift(self, d):
         self.target = self.target + d
@@ -145,7 +88,6 @@ class Push(Task):
         start = np.array([rng.uniform(0.27, 0.30), rng.uniform(-0.18, 0.18), TABLE_TOP + BLOCK_HALF])
         set_free_body(model, data, self.block, start)
         self._place_goal(model, data, rng, start)
-        set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
         self.hand = "left" if start[1] >= 0 else "right"
         return self._say(rng)
 
@@ -207,19 +149,14 @@ class PushColor(Push):
                 f"block_{COLORS[i]}",
                 (x + rng.uniform(-0.01, 0.01), ys[k], TABLE_TOP + BLOCK_HALF),
             )
-        self.color = COLORS[int(rng.integers(3))]
-        self.block = f"block_{self.color}"
-        start = data.qpos[model.jnt_qposadr[model.body(self.block).jntadr[0]] :][:3].copy()
+        self.starts = {
+            c: data.qpos[model.jnt_qposadr[model.body(f"block_{c}").jntadr[0]] :][:3].copy() for c in COLORS
+        }
         self.line_x = x + 0.11
-        self.goal = np.array([self.line_x, start[1], 0.0])
         set_mocap(model, data, "line", (self.line_x, 0.0, TABLE_TOP + 0.001))
-        set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
-        set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
-        self.hand = (
-            "left"
-            if start[1] > 0.05
-            else ("right" if start[1] < -0.05 else str(rng.choice(["left", "right"])))
-        )
+        color = COLORS[int(rng.integers(3))]
+        self.middle_hand = str(rng.choice(["left", "right"]))  # for a block near the middle
+        self.choose(color)
         return self._say(rng, color=self.color)
 
     def crossed(self, data, block) -> bool:
@@ -231,6 +168,18 @@ class PushColor(Push):
 
     def info(self):
         return {"color": self.color, "line_x": self.line_x}
+
+    def slots(self):
+        return {"color": self.color}
+
+    def alternatives(self):
+        return [{"color": c} for c in COLORS]
+
+    def choose(self, color: str) -> None:
+        self.color, self.block = color, f"block_{color}"
+        y = self.starts[color][1]
+        self.goal = np.array([self.line_x, y, 0.0])
+        self.hand = "left" if y > 0.05 else ("right" if y < -0.05 else self.middle_hand)
 
     def objects(self):
         return tuple(f"block_{c}" for c in COLORS)
@@ -255,8 +204,6 @@ class LiftBox(Task):
         self.start = np.array([rng.uniform(0.33, 0.37), rng.uniform(-0.03, 0.03), TABLE_TOP + BOX_HALF[2]])
         yaw = rng.uniform(-0.1, 0.1)
         set_free_body(model, data, "box", self.start, (np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)))
-        set_mocap(model, data, "goal", (-2.0, -1.0, 0.001))
-        set_mocap(model, data, "marker", (-2.0, 1.0, 0.02))
         return self._say(rng)
 
     def success(self, model, data):
@@ -325,10 +272,4 @@ class WalkTo(Task):
         return Waypoints(base_cmd=np.array([vx, 0.0, np.clip(2.0 * bearing, -1.0, 1.0)]))
 
 
-TASKS: dict[str, type[Task]] = {t.name: t for t in (Reach, Push, PushColor, LiftBox, WalkTo)}
-
-
-def make_task(name: str) -> Task:
-    if name not in TASKS:
-        raise ValueError(f"unknown task {name!r}; expected one of {sorted(TASKS)}")
-    return TASKS[name]()
+CLASSIC_TASKS = (Reach, Push, PushColor, LiftBox, WalkTo)
