@@ -66,8 +66,7 @@ def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
             "task": ["pick up the red block"] * b,
         }
         with torch.no_grad():
-            memory, mask = policy._memory(*policy._inputs(batch, live=False)[::2])
-            cond = policy.proprio(batch["observation.state"])
+            memory, mask, cond = policy.decoder_inputs(batch)
             row[f"decoder_ms_b{b}"] = round(
                 median_ms(lambda m=memory, k=mask, c=cond: policy.head.sample(m, k, c), runs), 3
             )

@@ -65,10 +65,15 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument(
         "--out", required=True, help="root of the LeRobot v3 dataset to write (resumes if interrupted)"
     )
-    rec.add_argument("--repo-id", default=None, help="default: neon/<suite>")
+    rec.add_argument("--repo-id", default=None, help="default: neon/<suite> (commas become _)")
     rec.add_argument("--image-size", type=int, default=128)
     rec.add_argument("--seed", type=int, default=0)
     rec.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    rec.add_argument(
+        "--every-instruction",
+        action="store_true",
+        help="record each scene once per thing its instruction could name (only the words differ)",
+    )
     soup = sub.add_parser("soup", help="combine datasets of several robots into one G1-layout dataset")
     soup_sub = soup.add_subparsers(dest="soup_command", required=True)
     sb = soup_sub.add_parser("build", help="build the dataset a recipe describes (see soup/recipe.py)")
@@ -176,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             workers=args.workers,
             repo_id=args.repo_id,
+            every_instruction=args.every_instruction,
         )
         print(json.dumps(r, indent=2))
         return 0

@@ -50,11 +50,11 @@ class NeonConfig(PreTrainedConfig):
     # Sentence encoder for families without a language model (torchvision); "tiny:bert" for tests.
     text_encoder: str = "sentence-transformers/all-MiniLM-L6-v2"
     # How those families hear the instruction: one token per word piece (True) or one pooled
-    # sentence vector (False); and how image tokens are conditioned on it after the frozen
-    # backbone (model/fusion.py: "film", "xattn" or "none"). Video language models fuse words and
-    # pixels themselves and ignore both.
+    # sentence vector (False); and how the decoder is conditioned on it after the frozen backbone
+    # (model/fusion.py: "none" or a "+"-joined subset of "query", "film", "xattn"). Video language
+    # models fuse words and pixels themselves and ignore both.
     text_tokens: bool = True
-    language_fusion: str = "film"
+    language_fusion: str = "query+film"
     # Training: the probability that a sample's instruction is swapped for another phrasing of the
     # same meaning (data/phrasings.py); `paraphrases` is filled from the dataset at training time.
     paraphrase_prob: float = 0.5
@@ -166,7 +166,9 @@ class NeonConfig(PreTrainedConfig):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"NeonConfig.{name}={getattr(self, name)} must be in [0, 1)")
         _choice("audio_output", self.audio_output, ("pooled", "tokens"))
-        _choice("language_fusion", self.language_fusion, ("film", "xattn", "none"))
+        from .model.fusion import parse_fusion
+
+        parse_fusion(self.language_fusion)
         if not 0.0 <= self.paraphrase_prob <= 1.0:
             raise ValueError(f"NeonConfig.paraphrase_prob={self.paraphrase_prob} must be in [0, 1]")
         _choice("backbone_features", self.backbone_features, ("language", "vision"))

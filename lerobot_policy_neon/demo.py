@@ -74,7 +74,7 @@ def two_instructions(ckpt: Path, out: Path, image_size: int, seed: int = EVAL_SE
                 break
         path = out / f"touch_{slots['object'].replace(' ', '_')}.mp4"
         write_video(path, frames, fps=env.metadata["render_fps"])
-        executed = (info.get("executed") or {}).get("object")
+        executed = info.get("executed") or None
         runs.append(
             {
                 "instruction": env.task_description,
@@ -151,6 +151,7 @@ def run_demo(
             f"--env.image_size={image}",
             f"--eval.n_episodes={eval_episodes}",
             "--eval.batch_size=10",
+            "--eval.use_async_envs=false",  # 10 env processes cost minutes to start on 2 cores
             f"--output_dir={evals}",
             "--policy.device=cpu",
             f"--seed={EVAL_SEED}",

@@ -90,36 +90,11 @@ class NeonPolicy(PreTrainedPolicy):
         self._frames = FrameWindow(self.config.n_obs_frames, self.config.frame_stride)
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        if self.cache is not None and not any(k in batch for k in self.config.cameras):
-            state, text = self._state_and_text(batch)
-            if "index" not in batch:
-                raise KeyError(
-                    "training from a feature cache needs the batch's dataset frame 'index' (LeRobot "
-                    "datasets provide it) or the camera frames themselves"
-                )
-            text = self._paraphrase(text)
-            views = self.cache.random_views(len(text)) if self.training else None
-            deltas = self.config.observation_delta_indices
-            if self.separates_text:
-                parts = self.cache.lookup_split(batch["index"], text, deltas, views)
-            else:
-                parts = self.cache.lookup(batch["index"], text, deltas, views)
-            device = self.token_proj[0].weight.device
-            memory, mask = self._fuse(*(p.to(device) for p in parts))
-            memory, mask = self._add_audio(memory, mask, self._audio(batch))
-            memory, mask = self._add_modalities(memory, mask, batch)
-        else:
-            frames, state, text = self._inputs(batch, live=False)
-            memory, mask = self._memory(frames, self._paraphrase(text), self._audio(batch), batch)
+        memory, mask, cond = self.decoder_inputs(batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
         per_sample = self.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
-            memory,
-            mask,
-            self.proprio(state),
-            batch[ACTION],
-            batch.get("action_is_pad"),
-            batch.get("action_mask"),
+            memory, mask, cond, batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask")
         )
         loss = per_sample.mean() if reduction == "mean" else per_sample
         return loss, {"mse": per_sample.detach().mean().item()}
@@ -139,12 +114,11 @@ class NeonPolicy(PreTrainedPolicy):
         With `prev_chunk_left_over` (the previous chunk's unexecuted steps, normalised) and
         `inference_delay` (steps that execute while this call runs), the new chunk continues the
         old one: real-time chunking."""
-        frames, state, text = self._inputs(batch, live=self._is_live(batch))
-        memory, mask = self._memory(frames, text, self._audio(batch), batch)
+        memory, mask, cond = self.decoder_inputs(batch, live=self._is_live(batch))
         return self._sample(
             memory,
             mask,
-            state,
+            cond,
             noise=noise,
             inference_delay=inference_delay,
             prev_chunk_left_over=prev_chunk_left_over,
@@ -155,16 +129,51 @@ class NeonPolicy(PreTrainedPolicy):
     def select_action(self, batch: dict[str, Tensor], **kwargs) -> Tensor:
         frames, state, text = self._inputs(batch, live=True)  # every call feeds the frame history
         if not self._action_queue:
-            memory, mask = self._memory(frames, text, self._audio(batch), batch)
-            chunk = self._sample(memory, mask, state)[:, : self.config.n_action_steps]
+            memory, mask, cond = self._from_frames(frames, state, text, batch)
+            chunk = self._sample(memory, mask, cond)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
 
-    def _sample(self, memory: Tensor, mask: Tensor, state: Tensor, **kwargs) -> Tensor:
+    def decoder_inputs(self, batch: dict[str, Tensor], live: bool = False) -> tuple[Tensor, Tensor, Tensor]:
+        """What the head decodes from: memory tokens (B, N, d), their mask, and the conditioning
+        (B, d). From the feature cache when the batch has no camera frames, else through the
+        backbone; in training, instructions may be swapped for another phrasing (`_paraphrase`)."""
+        if self.cache is not None and not any(k in batch for k in self.config.cameras):
+            return self._from_cache(batch)
+        frames, state, text = self._inputs(batch, live=live)
+        return self._from_frames(frames, state, self._paraphrase(text), batch)
+
+    def _from_cache(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
+        state, text = self._state_and_text(batch)
+        if "index" not in batch:
+            raise KeyError(
+                "training from a feature cache needs the batch's dataset frame 'index' (LeRobot "
+                "datasets provide it) or the camera frames themselves"
+            )
+        text = self._paraphrase(text)
+        views = self.cache.random_views(len(text)) if self.training else None
+        deltas = self.config.observation_delta_indices
+        lookup = self.cache.lookup_split if self.separates_text else self.cache.lookup
+        device = self.token_proj[0].weight.device
+        memory, mask, words = self._fuse(*(p.to(device) for p in lookup(batch["index"], text, deltas, views)))
+        memory, mask = self._add_audio(memory, mask, self._audio(batch))
+        memory, mask = self._add_modalities(memory, mask, batch)
+        return memory, mask, self._cond(state, words)
+
+    def _from_frames(self, frames, state, text, batch) -> tuple[Tensor, Tensor, Tensor]:
+        memory, mask, words = self._memory(frames, text, self._audio(batch), batch)
+        return memory, mask, self._cond(state, words)
+
+    def _sample(self, memory: Tensor, mask: Tensor, cond: Tensor, **kwargs) -> Tensor:
         seed = self.config.noise_seed
         if seed is not None and kwargs.get("noise") is None:
             kwargs["generator"] = torch.Generator(memory.device).manual_seed(seed)
-        return self.head.sample(memory, mask, self.proprio(state), **kwargs)
+        return self.head.sample(memory, mask, cond, **kwargs)
+
+    def _cond(self, state: Tensor, words: Tensor | None) -> Tensor:
+        """The head's conditioning: the proprio token, plus what the words ask for (fusion 'query')."""
+        cond = self.proprio(state)
+        return cond if words is None else cond + words
 
     # ----------------------------------------------------------------- inputs
     def _is_live(self, batch: dict[str, Tensor]) -> bool:
@@ -220,7 +229,7 @@ class NeonPolicy(PreTrainedPolicy):
 
     def _memory(
         self, frames: Tensor, text: list[str], audio: Tensor | None = None, batch: dict | None = None
-    ) -> tuple[Tensor, Tensor]:
+    ) -> tuple[Tensor, Tensor, Tensor | None]:
         if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
             self.backbone = build_backbone(self.config, _saved_processor_dir(self.config))
             self.backbone.to(self.token_proj[0].weight.device)
@@ -229,21 +238,24 @@ class NeonPolicy(PreTrainedPolicy):
                 f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
             )
         if self.separates_text:
-            memory, mask = self._fuse(*self.backbone.split(frames, text))
+            memory, mask, words = self._fuse(*self.backbone.split(frames, text))
         else:
-            memory, mask = self._fuse(*self.backbone(frames, text, audio if self.native_audio else None))
+            memory, mask, words = self._fuse(
+                *self.backbone(frames, text, audio if self.native_audio else None)
+            )
         memory, mask = self._add_audio(memory, mask, audio)
-        return self._add_modalities(memory, mask, batch or {})
+        return (*self._add_modalities(memory, mask, batch or {}), words)
 
-    def _fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor]:
-        """Backbone output -> decoder memory: (tokens, mask) projected; or (image tokens, mask, word
-        tokens, mask) projected, the image tokens conditioned on the words, then side by side."""
+    def _fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
+        """Backbone output -> decoder memory, mask and the words' addition to the conditioning:
+        (tokens, mask) projected; or (image tokens, mask, word tokens, mask) projected, fused
+        (model/fusion.py), then side by side."""
         if len(parts) == 2:
-            return self.token_proj(parts[0].float()), parts[1]
+            return self.token_proj(parts[0].float()), parts[1], None
         img, img_mask, txt, txt_mask = parts
         img, txt = self.token_proj(img.float()), self.token_proj(txt.float())
-        img = self.fusion(img, txt, txt_mask)
-        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
+        img, words = self.fusion(img, txt, txt_mask)
+        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1), words
 
     def _paraphrase(self, text: list[str]) -> list[str]:
         """Training only: swap instructions for other phrasings of the same meaning."""

@@ -30,6 +30,7 @@ class WrongWords:
         self.expert.reset(env.data)
 
     def act(self, env, obs):
+        self.task.check(env.model, env.data)
         return self.expert.act(env.data, self.task)
 
 
@@ -47,6 +48,19 @@ def test_expert_passes_and_ablated_experts_fail(task):
     else:
         blind = BlindExpert(env)
         assert sum(run_episode(env, blind, s).success for s in (*SEEDS, 14, 15)) <= 1, task
+
+
+@pytest.mark.parametrize("task", [t for t in SUITE if TASKS[t].axis in LANGUAGE_AXES])
+def test_language_blind_expert_succeeds_when_its_guess_is_right(task):
+    """Its chance-level score comes from guessing, not from being unable to do the task."""
+    env = NeonG1Env(task=task, cameras=())
+
+    class RightGuess(LanguageBlindExpert):
+        def reset(self, env):
+            super().reset(env)
+            self.task = copy.deepcopy(env.task_obj)
+
+    assert run_episode(env, RightGuess(env), SEEDS[0]).success
 
 
 @pytest.mark.parametrize("task", ["reach_point", "walk_and_touch"])
@@ -74,7 +88,7 @@ def test_touching_a_wrong_object_fails_at_once():
     env = NeonG1Env(task="touch_object", cameras=())
     episode = run_episode(env, WrongWords(env, 0), SEEDS[0])
     assert not episode.success and episode.failure.startswith("touched ")
-    assert episode.info["executed"] not in (None, env.task_obj.slots())
+    assert episode.info["executed"] not in ("", env.task_obj.slots()["object"])
     assert episode.steps < env.task_obj.max_steps
 
 
@@ -86,7 +100,7 @@ def test_same_scene_other_instruction_and_language_blind_guesses():
     obs2, _ = env.reset(seed=5, options={"slots": other})
     assert env.task_obj.slots() == other and other["object"] in env.task_description
     np.testing.assert_array_equal(obs2["agent_pos"], scene)
-    assert run_episode(env, ExpertActor(env), 5, options={"slots": other}).info["executed"] == other
+    assert run_episode(env, ExpertActor(env), 5, options={"slots": other}).info["executed"] == other["object"]
     env.reset(seed=5, options={"instruction": "blorp the fizzle"})
     assert env.task_description == "blorp the fizzle"
     guesses = set()

@@ -89,13 +89,11 @@ def decoder_latency_ms(trained: Trained, runs: int = 30) -> float:
     """Median time of one chunk from cached backbone features (batch 1): the decoder's own cost."""
     policy, pre = trained.policy, trained.pre
     b = pre(next(iter(torch.utils.data.DataLoader(trained.train, batch_size=1))))
-    tokens, mask = policy.cache.lookup(b["index"], b["task"], policy.config.observation_delta_indices)
-    memory, state = policy.token_proj(tokens), b["observation.state"]
-    state = state[:, -1] if state.ndim == 3 else state
+    memory, mask, cond = policy.decoder_inputs(b)
     times = []
     for _ in range(runs):
         t = time.perf_counter()
-        policy._sample(memory, mask, state)
+        policy.head.sample(memory, mask, cond)
         times.append(time.perf_counter() - t)
     return 1e3 * statistics.median(times)
 

@@ -1,12 +1,17 @@
-"""Instruction-conditioned image tokens, after the frozen backbone (so cached features stay exact).
+"""Instruction-conditioned decoding, after the frozen backbone (so cached features stay exact).
 
 For backbones whose instruction has its own encoder (the torchvision family), the decoder would
-otherwise see the words only as extra tokens beside the image and has no direct way to bind "red"
-to a place in the picture. Kinds:
-- ``film``: RT-1's recipe moved after the backbone: an attention pool over the word tokens gives
-  per-channel scale and shift for every image token (identity at initialisation).
+otherwise see the words only as extra tokens beside the image, and its chunk queries, which know
+only the robot's state, could not pick out "the red one" in a single attention step. Mechanisms,
+joined with "+" in `NeonConfig.language_fusion`:
+- ``query``: an attention pool over the word tokens is added to the decoder's conditioning (the
+  chunk queries of the golf head, the time/AdaNorm embedding of the flow head), so the queries ask
+  for what the words name when they attend to the image tokens.
+- ``film``: RT-1's recipe moved after the backbone: the same pool gives a per-channel scale and
+  shift for every image token.
 - ``xattn``: every image token cross-attends to the word tokens (one block), then an MLP.
 - ``none``: image and word tokens side by side, as before.
+Every mechanism starts as the identity (zero-initialised output layers).
 """
 
 from __future__ import annotations
@@ -16,33 +21,56 @@ from torch import Tensor, nn
 
 from .layers import CrossAttention, GolfMLP
 
-FUSIONS = ("film", "xattn", "none")
+MECHANISMS = ("query", "film", "xattn")
+
+
+def parse_fusion(spec: str) -> tuple[str, ...]:
+    parts = tuple(p for p in spec.split("+") if p)
+    if spec == "none":
+        return ()
+    bad = [p for p in parts if p not in MECHANISMS] or ([] if parts else [spec])
+    if bad:
+        raise ValueError(
+            f"language_fusion={spec!r}: {bad} unknown; expected 'none' or a '+'-joined subset of {list(MECHANISMS)}"
+        )
+    return parts
+
+
+def _zero_linear(i: int, o: int) -> nn.Linear:
+    lin = nn.Linear(i, o)
+    nn.init.zeros_(lin.weight)
+    nn.init.zeros_(lin.bias)
+    return lin
 
 
 class LanguageFusion(nn.Module):
-    def __init__(self, kind: str, dim: int, heads: int):
+    def __init__(self, spec: str, dim: int, heads: int):
         super().__init__()
-        if kind not in FUSIONS:
-            raise ValueError(f"language_fusion={kind!r}; expected one of {list(FUSIONS)}")
-        self.kind = kind
-        if kind == "film":
-            self.query = nn.Parameter(torch.randn(1, 1, dim) * 0.02)
+        self.kinds = parse_fusion(spec)
+        if "query" in self.kinds or "film" in self.kinds:
+            self.pool_query = nn.Parameter(torch.randn(1, 1, dim) * 0.02)
             self.pool = nn.MultiheadAttention(dim, heads, batch_first=True)
-            self.to_film = nn.Sequential(
-                nn.RMSNorm(dim), nn.Linear(dim, dim), nn.GELU(), nn.Linear(dim, 2 * dim)
-            )
-            nn.init.zeros_(self.to_film[-1].weight)
-            nn.init.zeros_(self.to_film[-1].bias)
-        elif kind == "xattn":
+            self.pool_norm = nn.RMSNorm(dim)
+        if "query" in self.kinds:
+            self.to_cond = _zero_linear(dim, dim)
+        if "film" in self.kinds:
+            self.to_film = nn.Sequential(nn.Linear(dim, dim), nn.GELU(), _zero_linear(dim, 2 * dim))
+        if "xattn" in self.kinds:
             self.attn, self.mlp = CrossAttention(dim, heads), GolfMLP(dim, 2)
 
-    def forward(self, img: Tensor, txt: Tensor, txt_mask: Tensor) -> Tensor:
-        """img (B, N, d), txt (B, L, d), txt_mask (B, L) -> conditioned img (B, N, d)."""
-        if self.kind == "none":
-            return img
-        if self.kind == "xattn":
-            return self.mlp(self.attn(img, txt, txt_mask))
-        q = self.query.expand(img.shape[0], -1, -1)
-        summary, _ = self.pool(q, txt, txt, key_padding_mask=~txt_mask, need_weights=False)
-        gamma, beta = self.to_film(summary).chunk(2, dim=-1)
-        return img * (1 + gamma) + beta
+    def forward(self, img: Tensor, txt: Tensor, txt_mask: Tensor) -> tuple[Tensor, Tensor | None]:
+        """img (B, N, d), txt (B, L, d), txt_mask (B, L) -> conditioned img (B, N, d) and an
+        addition to the decoder's conditioning (B, d), or None."""
+        cond = None
+        if hasattr(self, "pool"):
+            q = self.pool_query.expand(img.shape[0], -1, -1)
+            summary, _ = self.pool(q, txt, txt, key_padding_mask=~txt_mask, need_weights=False)
+            summary = self.pool_norm(summary[:, 0])
+            if "query" in self.kinds:
+                cond = self.to_cond(summary)
+            if "film" in self.kinds:
+                gamma, beta = self.to_film(summary).chunk(2, dim=-1)
+                img = img * (1 + gamma[:, None]) + beta[:, None]
+        if "xattn" in self.kinds:
+            img = self.mlp(self.attn(img, txt, txt_mask))
+        return img, cond

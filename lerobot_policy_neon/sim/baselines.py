@@ -76,4 +76,5 @@ class LanguageBlindExpert:
         self.expert.reset(env.data)
 
     def act(self, env, obs) -> np.ndarray:
+        self.task.check(env.model, env.data)  # its own progress through its (guessed) task's stages
         return self.expert.act(env.data, self.task)

@@ -22,6 +22,12 @@ from .variations import ModelDefaults, apply_to_model, apply_to_scene, load_rang
 FALL_HEIGHT = 0.55  # pelvis below this (m) = a fall, in whole_body mode
 
 
+def slot_label(slots: dict | None) -> str:
+    """What the instruction named (or the robot did) as one string ("red block", "push"): info
+    values must keep one type across steps for gymnasium's vector envs; "" for none."""
+    return ", ".join(str(v) for v in slots.values()) if slots else ""
+
+
 def _yaw(mat: np.ndarray) -> float:
     return float(np.arctan2(mat[1, 0], mat[0, 0]))
 
@@ -279,6 +285,6 @@ class NeonG1Env(gym.Env):
             "fell": bool(fell),
             "failure": failure or ("fell" if fell else ""),
             "task": self.task_description,
-            "executed": self.task_obj.executed(success, failure),
+            "executed": slot_label(self.task_obj.executed(success, failure)),
             **self.task_obj.info(),
         }

@@ -123,11 +123,13 @@ def record_suite(
     control_mode: str = "arms_only",
     repo_id: str | None = None,
     progress: bool = True,
+    every_instruction: bool = False,
 ) -> dict:
     """One multi-task LeRobot dataset with `episodes_per_task` expert episodes of every task of
     `suite` (a suite name, g1_all, or one task); instructions in the tasks' training phrasings,
     `meta/provenance.jsonl` says per episode which task, seed, phrasing and meaning. An interrupted
-    run resumes with the parts it has."""
+    run resumes with the parts it has. `every_instruction`: each scene once per thing its instruction
+    could name (the episodes of a scene then differ only in the words)."""
     from ..synth.generate import generate
     from ..synth.spec import SynthSpec, TaskSpec
     from .suites import suite_tasks
@@ -139,5 +141,8 @@ def record_suite(
         control_mode=control_mode,
         fps=fps,
         image_size=image_size,
+        every_instruction=every_instruction,
     )
-    return generate(spec, out, workers=workers, progress=progress, repo_id=repo_id or f"neon/{suite}")
+    return generate(
+        spec, out, workers=workers, progress=progress, repo_id=repo_id or f"neon/{suite.replace(',', '_')}"
+    )

@@ -87,33 +87,50 @@ def _generate_part(args) -> dict:
     for slot in range(lo, hi):
         for attempt in range(spec.max_attempts):
             seed = slot_seed(spec.seed, task, slot, attempt)
-            episode = run_episode(env, actor, seed, settle_steps=spec.settle_steps, record=True)
-            frames, success = episode.frames, episode.success
-            if success or spec.keep_failures:
+            # every_instruction: the same scene once per thing its instruction could name
+            env.reset(seed=seed)
+            meanings = env.task_obj.alternatives() if spec.every_instruction else [None]
+            episodes = [
+                run_episode(
+                    env,
+                    actor,
+                    seed,
+                    options={"slots": m} if m else None,
+                    settle_steps=spec.settle_steps,
+                    record=True,
+                )
+                for m in meanings
+            ]
+            if all(e.success for e in episodes) or spec.keep_failures:
                 break
             failures += 1
         else:
             continue  # every attempt failed: the slot stays empty (counted in the report)
-        for f in frames:
-            ds.add_frame(f)
-        ds.save_episode()
-        provenance.append(
-            {
-                "task": task,
-                "slot": slot,
-                "seed": seed,
-                "attempt": attempt,
-                "spec_hash": spec.hash,
-                "generator": f"{GENERATOR}/policy:{spec.policy}" if spec.policy else f"{GENERATOR}/expert",
-                "template": env.task_obj.template,
-                "instruction": env.task_description,
-                "variation": env.variation,
-                "task_info": env.task_obj.info(),
-                "slots": env.task_obj.slots(),  # what the instruction names: its meaning
-                "success": bool(success),
-                "steps": len(frames),
-            }
-        )
+        for meaning, episode in zip(meanings, episodes, strict=True):
+            env.reset(seed=seed, options={"slots": meaning} if meaning else None)  # the scene as recorded
+            for f in episode.frames:
+                ds.add_frame(f)
+            ds.save_episode()
+            provenance.append(
+                {
+                    "task": task,
+                    "slot": slot,
+                    "seed": seed,
+                    "attempt": attempt,
+                    "options": {"slots": meaning} if meaning else None,  # what a replay must pass to reset
+                    "spec_hash": spec.hash,
+                    "generator": f"{GENERATOR}/policy:{spec.policy}"
+                    if spec.policy
+                    else f"{GENERATOR}/expert",
+                    "template": env.task_obj.template,
+                    "instruction": env.task_description,
+                    "variation": env.variation,
+                    "task_info": env.task_obj.info(),
+                    "slots": env.task_obj.slots(),  # what the instruction names: its meaning
+                    "success": episode.success,
+                    "steps": len(episode.frames),
+                }
+            )
     ds.finalize()
     env.close()
     (tmp / "provenance.jsonl").write_text("".join(json.dumps(p) + "\n" for p in provenance))

@@ -14,6 +14,7 @@ variations: {object_color_jitter: 0.1, object_scale: [0.9, 1.1], distractors: [0
 keep_failures: false         # failed expert rollouts are retried with a new seed
 max_attempts: 5
 episodes_per_part: 10        # unit of parallel work and of resumption
+every_instruction: false     # each scene once per thing its instruction could name
 """
 
 from __future__ import annotations
@@ -64,6 +65,9 @@ class SynthSpec:
     episodes_per_part: int = 10
     policy: str | None = None  # a checkpoint folder to roll instead of the scripted expert
     settle_steps: int = 3  # steps recorded after success (the IDM labels a step from the next frame)
+    # record each scene once per thing its instruction could name (the same scene, told to touch
+    # each of the four objects, ...): only the words then tell the demonstrations of a scene apart
+    every_instruction: bool = False
 
     def to_dict(self) -> dict:
         d = asdict(self)

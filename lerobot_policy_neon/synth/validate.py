@@ -85,7 +85,10 @@ def _deepest_contact(model, data) -> tuple[float, str]:
 
 
 def replay(env, actions: np.ndarray, prov: dict, cfg: FilterConfig) -> tuple[str, str] | None:
-    env.reset(seed=int(prov["seed"]), options={"variation": prov.get("variation")})
+    env.reset(
+        seed=int(prov["seed"]), options={"variation": prov.get("variation"), **(prov.get("options") or {})}
+    )
+    info = {"is_success": False}
     for t, a in enumerate(actions):
         _, _, _, _, info = env.step(a)
         depth, where = _deepest_contact(env.model, env.data)
@@ -93,7 +96,7 @@ def replay(env, actions: np.ndarray, prov: dict, cfg: FilterConfig) -> tuple[str
             return "penetration", f"{depth * 100:.1f} cm ({where}) at step {t}"
         if info["fell"]:
             return "fall", f"pelvis fell at step {t}"
-    if not env.task_obj.success(env.model, env.data):
+    if not info["is_success"]:
         return "task_failed", f"{prov['task']!r} success test false after {len(actions)} steps"
     return None
 

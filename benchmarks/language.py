@@ -1,0 +1,180 @@
+"""Language grounding on the suite: does Neon do what the instruction says?
+
+    python benchmarks/language.py [--suites g1_object g1_goal g1_long] [--episodes 100] [--steps 2000]
+                                  [--eval-episodes 50] [--fusion film] [--out outputs/language]
+    python benchmarks/language.py --quick   # tiny twins (CNN and video-language families): the path only
+
+Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record`, seeds from 1000),
+the feature cache, one Neon policy (CPU preset) trained with the unchanged `lerobot-train`, then on
+held-out seeds (5000+) for each task: success with the recorded phrasings, with held-out phrasings,
+counterfactual swaps (same scene, the instruction names something else: success at the named one and
+the follow rate), and a nonsense instruction (recorded). Beside them, on the same seeds: the scripted
+expert, the language-blind expert and chance. A finished suite's report is kept and skipped on a rerun.
+Last line: {"tasks": {"<task>": {"success", "heldout_phrasing", "follow_rate", "expert",
+"language_blind", "chance"}}, "train_minutes": <the longest suite's cache + training>}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from lerobot_policy_neon.sim.suites import suite_tasks  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PRESET = ROOT / "configs" / "cpu_demo.json"
+BIN = Path(sys.executable).parent
+TRAIN_SEED, EVAL_SEED = 1000, 5000
+QUICK_FAMILIES = ("tiny:torchvision", "tiny:qwen2_5_vl", "tiny:smolvlm")
+
+
+def _policy_args(backbone: str, quick: bool, fusion: str) -> list[str]:
+    if not quick:
+        return [f"--config_path={PRESET}", f"--policy.language_fusion={fusion}"]
+    return [
+        "--policy.type=neon",
+        f"--policy.backbone={backbone}",
+        "--policy.image_size=64",
+        "--policy.hidden_dim=64",
+        "--policy.n_heads=4",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--batch_size=4",
+        "--num_workers=0",
+        "--wandb.enable=false",
+        f"--policy.language_fusion={fusion}",
+    ]
+
+
+def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
+    from lerobot_policy_neon.configuration_neon import NeonConfig
+    from lerobot_policy_neon.data.feature_cache import build_feature_cache
+    from lerobot_policy_neon.sim.record import record_suite
+
+    image = 64 if args.quick else json.loads(PRESET.read_text())["policy"]["image_size"]
+    tag = f"{suite}_{backbone.replace(':', '_')}"
+    data, cache, train = (
+        args.out / f"data_{suite}_{image}",
+        args.out / f"cache_{tag}",
+        args.out / f"train_{tag}",
+    )
+    repo = f"neon/{suite}"
+    if not (data / "meta" / "info.json").is_file():
+        record_suite(suite, args.episodes, data, image_size=image, seed=TRAIN_SEED, repo_id=repo)
+    t0 = time.perf_counter()
+    train_args = _policy_args(backbone, args.quick, args.fusion)
+    root = data
+    if backbone == "tiny:torchvision" or not args.quick:
+        if args.quick:
+            cfg = NeonConfig(backbone=backbone, image_size=image, hidden_dim=64, n_heads=4, device="cpu")
+        else:
+            cfg = NeonConfig(
+                **{k: v for k, v in json.loads(PRESET.read_text())["policy"].items() if k != "type"}
+            )
+        build_feature_cache(cfg, repo, data, cache)
+        train_args.append(f"--policy.feature_cache={cache}")
+        root = cache / "dataset"
+    shutil.rmtree(train, ignore_errors=True)
+    cmd = [
+        str(BIN / "lerobot-train"),
+        *train_args,
+        f"--dataset.repo_id={repo}",
+        f"--dataset.root={root}",
+        "--dataset.video_backend=pyav",
+        f"--steps={args.steps}",
+        f"--save_freq={args.steps}",
+        f"--policy.scheduler_warmup_steps={min(100, args.steps // 10)}",
+        f"--policy.scheduler_decay_steps={args.steps}",
+        f"--output_dir={train}",
+        f"--seed={TRAIN_SEED}",
+    ]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL if args.quick else None)
+    return train / "checkpoints" / "last" / "pretrained_model", (time.perf_counter() - t0) / 60
+
+
+def evaluate_suite(suite: str, ckpt: Path, args) -> dict:
+    from lerobot_policy_neon.evaluation.language_eval import language_report
+    from lerobot_policy_neon.evaluation.policy_actor import PolicyActor
+    from lerobot_policy_neon.evaluation.suite_baselines import measure
+
+    seeds = list(range(EVAL_SEED, EVAL_SEED + args.eval_episodes))
+    actor = PolicyActor(str(ckpt))
+    image = 64 if args.quick else json.loads(PRESET.read_text())["policy"]["image_size"]
+    tasks = suite_tasks(suite)
+    baselines = measure(tasks, args.eval_episodes, EVAL_SEED, ("expert", "language_blind"), progress=False)
+    return {
+        t: {
+            **language_report(actor, t, seeds, image),
+            **{k: baselines[t][k] for k in ("expert", "language_blind", "chance")},
+        }
+        for t in tasks
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--suites", nargs="+", default=["g1_object", "g1_goal", "g1_long"])
+    ap.add_argument("--episodes", type=int, default=100, help="recorded episodes per task")
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--eval-episodes", type=int, default=50)
+    ap.add_argument("--fusion", default="film", choices=["film", "xattn", "none"])
+    ap.add_argument("--out", type=Path, default=ROOT / "outputs" / "language")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    families = QUICK_FAMILIES if args.quick else ("torchvision:mobilenet_v2",)
+    if args.quick:
+        args.suites, args.episodes, args.steps, args.eval_episodes = ["g1_object"], 2, 4, 1
+    args.out.mkdir(parents=True, exist_ok=True)
+    tasks, minutes = {}, {}
+    for backbone in families:
+        for suite in args.suites:
+            done = args.out / f"report_{suite}_{backbone.replace(':', '_')}_{args.fusion}.json"
+            if done.is_file():
+                report = json.loads(done.read_text())
+            else:
+                ckpt, train_min = train_suite(suite, backbone, args)
+                report = {"train_minutes": train_min, "tasks": evaluate_suite(suite, ckpt, args)}
+                done.write_text(json.dumps(report, indent=2))
+            minutes[f"{suite}/{backbone}"] = round(report["train_minutes"], 1)
+            for task, r in report["tasks"].items():
+                tasks[task if len(families) == 1 else f"{task}/{backbone}"] = r
+    print(f"\n{args.eval_episodes} held-out scenes per task (seeds {EVAL_SEED}+), fusion={args.fusion}")
+    cols = (
+        "success",
+        "heldout_phrasing",
+        "swap_success",
+        "follow_rate",
+        "expert",
+        "language_blind",
+        "chance",
+    )
+    print("| task | " + " | ".join(cols) + " | nonsense: nothing / own / another |")
+    print("|---|" + "---|" * (len(cols) + 1))
+    for task, r in tasks.items():
+        odd = " / ".join(f"{v:.0%}" for v in r["nonsense"].values())
+        print(f"| {task} | " + " | ".join(f"{r[c]:.0%}" for c in cols) + f" | {odd} |")
+    print(f"cache + training minutes per suite: {minutes}")
+    keep = ("success", "heldout_phrasing", "follow_rate", "expert", "language_blind", "chance")
+    print(
+        json.dumps(
+            {
+                "tasks": {t: {k: round(r[k], 3) for k in keep} for t, r in tasks.items()},
+                "train_minutes": max(minutes.values()),
+                "train_minutes_per_suite": minutes,
+                "fusion": args.fusion,
+            }
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

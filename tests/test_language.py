@@ -1,0 +1,105 @@
+"""The instruction reaches the decoder word by word, conditions the image tokens, and its phrasing
+is varied in training; a policy that ignored the words could not pass these."""
+
+import pytest
+import torch
+from helpers import CAM, live_batch, tiny_config
+
+from lerobot_policy_neon.model.backbones.sentence_encoder import TINY_BERT, SentenceEncoder
+from lerobot_policy_neon.model.fusion import LanguageFusion
+from lerobot_policy_neon.modeling_neon import NeonPolicy
+
+
+def test_word_tokens_are_padded_per_batch_and_pool_to_the_sentence_vector():
+    enc = SentenceEncoder(TINY_BERT)
+    texts = ["touch the red block", "tap it"]
+    states, mask = enc.token_states(texts)
+    lengths = [len(enc.tokenizer(t)["input_ids"]) for t in texts]
+    assert mask.sum(1).tolist() == lengths and states.shape[:2] == (2, max(lengths))
+    assert (states[1, lengths[1] :] == 0).all()
+    pooled = torch.nn.functional.normalize(states[0, : lengths[0]].mean(0), dim=-1)
+    torch.testing.assert_close(enc(texts)[0], pooled)
+
+
+def test_backbone_keeps_words_apart_from_the_image_and_one_token_when_pooled():
+    torch.manual_seed(0)
+    policy = NeonPolicy(tiny_config())
+    frames = torch.rand(2, 1, 1, 3, 64, 64)
+    words = ["touch the red block", "touch the blue block"]
+    img, img_mask, txt, txt_mask = policy.backbone.split(frames, words)
+    img2, *_ = policy.backbone.split(frames, ["x", "y"])
+    torch.testing.assert_close(img, img2)  # the image tokens do not depend on the words
+    lengths = [len(policy.backbone.text.tokenizer(w)["input_ids"]) for w in words]
+    assert txt_mask.sum(1).tolist() == lengths and txt.shape[1] == max(lengths) and img_mask.all()
+    pooled = NeonPolicy(tiny_config(text_tokens=False))
+    _, _, txt1, _ = pooled.backbone.split(frames, ["touch the red block", "tap"])
+    assert txt1.shape[1] == 1
+
+
+def test_fusion_starts_as_identity_learns_from_the_words_and_ignores_padding():
+    torch.manual_seed(0)
+    fusion = LanguageFusion("query+film+xattn", 16, 4)
+    img, txt = torch.randn(2, 5, 16), torch.randn(2, 3, 16)
+    mask = torch.tensor([[True, True, False], [True, True, True]])
+    img0, cond0 = fusion(img, txt, mask)
+    torch.testing.assert_close(cond0, torch.zeros(2, 16))
+    plain = LanguageFusion("xattn", 16, 4)
+    plain.load_state_dict({k: v for k, v in fusion.state_dict().items() if k.startswith(("attn", "mlp"))})
+    torch.testing.assert_close(img0, plain(img, txt, mask)[0])  # film and query start as the identity
+    opt = torch.optim.Adam(fusion.parameters(), lr=1e-2)
+    for _ in range(30):  # ask for a conditioning of 1 and image tokens scaled by 2
+        out, cond = fusion(img, txt, mask)
+        loss = (out - 2 * img).square().mean() + (cond - 1).square().mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    out, cond = fusion(img, txt, mask)
+    assert (cond - cond0).abs().mean() > 0.3 and (out - img0).abs().mean() > 0.1
+    txt_other = txt.clone()
+    txt_other[0, 2] = 100.0  # a padded word changes nothing
+    torch.testing.assert_close(fusion(img, txt_other, mask)[1], cond)
+    with pytest.raises(ValueError, match=r"'film\+qery'"):
+        LanguageFusion("film+qery", 16, 4)
+
+
+def _train_on_words(fusion: str, steps: int = 120) -> float:
+    """Identical frames and state; only the instruction says which of two chunks to output.
+    Returns the trained policy's mean error relative to predicting the mean of both chunks."""
+    torch.manual_seed(0)
+    policy = NeonPolicy(tiny_config(language_fusion=fusion, hidden_dim=32, n_heads=4)).train()
+    opt = torch.optim.Adam(policy.get_optim_params(), lr=2e-3)
+    words = ["push the red block", "push the blue block"]
+    target = torch.stack([torch.full((16, 17), 1.0), torch.full((16, 17), -1.0)])
+    frames = torch.rand(1, 3, 64, 64).expand(2, -1, -1, -1)
+    for _ in range(steps):
+        batch = {
+            CAM: frames[:, None],
+            "observation.state": torch.zeros(2, 17),
+            "task": words,
+            "action": target,
+        }
+        loss, _ = policy.forward(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    policy.eval()
+    live = live_batch(b=2)
+    live[CAM] = frames
+    live["observation.state"] = torch.zeros(2, 17)
+    live["task"] = words
+    chunk = policy.predict_action_chunk(live)
+    return ((chunk - target).abs().mean() / target.abs().mean()).item()
+
+
+def test_each_fusion_lets_the_words_choose_the_action():
+    for fusion in ("query", "film", "xattn", "none"):
+        assert _train_on_words(fusion) < 0.3, fusion  # predicting the mean of both would give 1.0
+
+
+def test_training_swaps_phrasings_of_the_same_meaning_and_evaluation_never_does():
+    policy = NeonPolicy(tiny_config(paraphrase_prob=1.0, paraphrases={"a red": ["b red", "c red"]}))
+    policy.train()
+    swapped = {policy._paraphrase(["a red", "other"])[0] for _ in range(30)}
+    assert swapped == {"b red", "c red"} and policy._paraphrase(["other"]) == ["other"]
+    policy.eval()
+    assert policy._paraphrase(["a red"]) == ["a red"]

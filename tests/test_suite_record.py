@@ -1,0 +1,81 @@
+"""`neon sim record`: one multi-task dataset per suite, with the provenance that lets training swap
+phrasings of the same meaning (and never the held-out ones)."""
+
+import json
+
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+from lerobot_policy_neon.cli import main as neon
+from lerobot_policy_neon.data.phrasings import phrasing_groups
+from lerobot_policy_neon.sim.tasks import TASKS, make_task
+from lerobot_policy_neon.synth.generate import read_provenance
+
+
+@pytest.fixture(scope="module")
+def suite_data(tmp_path_factory):
+    out = tmp_path_factory.mktemp("suite") / "goal_object"
+    assert (
+        neon(
+            [
+                "sim",
+                "record",
+                "--suite",
+                "touch_object,table_goal",
+                "--episodes",
+                "3",
+                "--out",
+                str(out),
+                "--image-size",
+                "32",
+            ]
+        )
+        == 0
+    )
+    return out
+
+
+def test_record_writes_every_task_of_the_suite_with_provenance(suite_data):
+    meta = LeRobotDatasetMetadata("neon/touch_object_table_goal", root=suite_data)
+    assert meta.total_episodes == 6
+    prov = read_provenance(suite_data)
+    assert [p["task"] for p in prov].count("touch_object") == 3 and [p["task"] for p in prov].count(
+        "table_goal"
+    ) == 3
+    for p in prov:
+        assert p["success"] and p["instruction"] in make_task(p["task"]).instructions(p["slots"])
+    assert set(meta.tasks.index) == {p["instruction"] for p in prov}
+
+
+def test_phrasing_groups_hold_the_same_meaning_and_no_heldout_phrasing(suite_data):
+    groups = phrasing_groups(suite_data)
+    prov = {p["instruction"]: p for p in read_provenance(suite_data)}
+    assert set(groups) == set(prov)
+    for said, others in groups.items():
+        p = prov[said]
+        task = make_task(p["task"])
+        assert others and said not in others
+        assert set(others) <= set(task.instructions(p["slots"]))
+        assert not set(others) & set(task.instructions(p["slots"], "heldout"))
+
+
+def test_feature_cache_holds_every_phrasing_training_may_swap_in(suite_data, tmp_path):
+    from helpers import tiny_config
+
+    from lerobot_policy_neon.data.feature_cache import FeatureCache, build_feature_cache
+
+    cfg = tiny_config(image_size=32)
+    cfg.input_features, cfg.output_features = {}, {}
+    out = build_feature_cache(
+        cfg, "neon/touch_object_table_goal", suite_data, tmp_path / "cache", progress=False
+    )
+    held = FeatureCache(out).texts()
+    for said, others in phrasing_groups(suite_data).items():
+        assert said in held and set(others) <= set(held)
+    assert json.loads((out / "cache.json").read_text())["identity"]["backbone"]["text_tokens"] is True
+
+
+def test_unknown_suite_is_an_error_naming_the_suites(tmp_path):
+    with pytest.raises(ValueError, match="g1_object"):
+        neon(["sim", "record", "--suite", "g1_objekt", "--episodes", "1", "--out", str(tmp_path / "x")])
+    assert "touch_object" in TASKS
