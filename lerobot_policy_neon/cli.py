@@ -10,6 +10,10 @@ import sys
 from .synth import cli as synth_cli
 
 
+# Sub-commands whose remaining arguments go to a LeRobot parser (which checks them itself).
+FORWARDS_REST = ("policy-server", "cache-features", "demo")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="neon", description="Neon: a G1 VLA policy plugin for LeRobot")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -93,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     ol.add_argument("--dataset.root", dest="root", default=None)
     ol.add_argument("--episodes", type=int, nargs="+", default=None, help="episode indices (default: all)")
     ol.add_argument("--action-horizon", type=int, default=16, help="steps executed between two queries")
-    ol.add_argument("--output-dir", default="outputs/open_loop")
+    ol.add_argument("--output-dir", "--output_dir", dest="output_dir", default="outputs/open_loop")
     srv = sub.add_parser("serve", help="serve a checkpoint over HTTP (GET /health, POST /predict, ...)")
     srv.add_argument("--policy.path", dest="policy_path", required=True)
     srv.add_argument("--host", default="127.0.0.1", help="bind address (non-loopback needs --token)")
@@ -119,6 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     dep.add_argument("--schedule", default="linear", choices=["linear", "exp", "step", "rtc"])
     args, rest = parser.parse_known_args(argv)
+    if rest and args.command not in FORWARDS_REST:
+        parser.error(f"unrecognized arguments for `neon {args.command}`: {' '.join(rest)}")
     if args.command == "serve":
         from .serving.server import serve
 

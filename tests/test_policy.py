@@ -75,13 +75,14 @@ def test_trainable_parameters_exclude_frozen_backbone(policy):
     assert trainable and policy.trainable_parameters() == sum(p.numel() for p in policy.get_optim_params())
 
 
-def test_default_decoder_is_about_six_million_parameters():
+def test_default_decoder_is_about_eight_million_parameters():
+    """Golf decoder with the default 'query+film' language fusion (docs/architecture.md)."""
     from helpers import features
 
     inp, out = features()
     cfg = NeonConfig(backbone="tiny:torchvision", device="cpu", input_features=inp, output_features=out)
     n = NeonPolicy(cfg).trainable_parameters()
-    assert 5.0e6 < n < 7.0e6, n
+    assert 7.0e6 < n < 9.0e6, n
 
 
 def test_select_action_pops_a_queued_chunk(policy):

@@ -22,6 +22,23 @@ from .variations import ModelDefaults, apply_to_model, apply_to_scene, load_rang
 FALL_HEIGHT = 0.55  # pelvis below this (m) = a fall, in whole_body mode
 
 
+def annotate(frame: np.ndarray, inset: np.ndarray, text: str, outcome: str) -> np.ndarray:
+    """`frame` with `inset` in its top-left corner, `text` along the bottom and `outcome` on top."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    img.paste(Image.fromarray(inset), (4, 4))
+    draw = ImageDraw.Draw(img)
+    w, h = img.size
+    draw.rectangle((0, h - 18, w, h), fill=(0, 0, 0))
+    draw.text((4, h - 16), text[: w // 6], fill=(255, 255, 255))
+    if outcome:
+        color = (40, 200, 60) if outcome == "success" else (230, 50, 40)
+        draw.rectangle((inset.shape[1] + 8, 4, w - 4, 22), fill=color)
+        draw.text((inset.shape[1] + 12, 7), outcome[: w // 7], fill=(255, 255, 255))
+    return np.asarray(img)
+
+
 def slot_label(slots: dict | None) -> str:
     """What the instruction named (or the robot did) as one string ("red block", "push"): info
     values must keep one type across steps for gymnasium's vector envs; "" for none."""
@@ -135,7 +152,7 @@ class NeonG1Env(gym.Env):
             apply_to_scene(m, d, self.task_obj, variation)
         self.variation = variation
         mujoco.mj_forward(m, d)
-        self._steps = 0
+        self._steps, self._outcome = 0, ""
         return self._obs(), self._info(False)
 
     def step(self, action):
@@ -155,10 +172,18 @@ class NeonG1Env(gym.Env):
         success, failure = self.task_obj.check(self.model, d)
         fell = (not self.ix.planar) and self._fallen()
         done = bool(success or fell or failure)
+        self._outcome = "success" if success else (f"failed: {failure or 'fell'}" if done else "")
         return self._obs(), float(success), done, False, self._info(success, fell, failure)
 
     def render(self):
-        return self._render("overview", self.render_size)
+        """The evaluation video frame: a camera on the table and both hands (the robot, where it
+        walks), the ego view as an inset, the instruction, and the outcome once there is one."""
+        return annotate(
+            self._render(self.task_obj.render_camera, self.render_size),
+            self._render("ego_view", self.render_size // 3),
+            self.task_description,
+            self._outcome,
+        )
 
     def close(self):
         for r in self._renderers.values():

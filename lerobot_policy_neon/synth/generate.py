@@ -209,7 +209,7 @@ def generate(
         "dataset": str(out),
         "episodes": len(provenance),
         "slots": wanted,
-        "empty_slots": wanted - len(provenance),
+        "empty_slots": wanted - len({(p["task"], p["slot"]) for p in provenance}),
         "failed_attempts": sum(r["failed_attempts"] for r in results),
         "parts_resumed": resumed,
         "spec_hash": spec.hash,

@@ -5,6 +5,9 @@
   <include file="g1.xml"/>
   <include file="scene_common.xml"/>
   <worldbody>
+    <!-- what the evaluation videos look at: the table and both hands (camera table_view) -->
+    <body name="table_focus" pos="0.22 0 0.8"/>
+    <camera name="table_view" mode="targetbody" target="table_focus" pos="1.05 -0.55 1.6" fovy="48"/>
     <body name="table" pos="0.5 0 0.375">
       <geom name="table" type="box" size="0.3 0.5 0.375" material="table" contype="1" conaffinity="3" friction="0.6 0.005 0.0001"/>
     </body>

@@ -140,6 +140,7 @@ class Task:
     name = ""
     axis = "classic"  # spatial | object | goal | long | loco | classic (the earlier tasks)
     scene = "table"
+    render_camera = "table_view"  # what evaluation videos show (sim/env.py render)
     max_steps = 60
     whole_body_ok = True
     templates: tuple[str, ...] = ()  # phrasings recorded and trained on

@@ -245,6 +245,7 @@ class WalkTo(Task):
 
     name = "walk_to"
     scene = "floor"
+    render_camera = "overview"
     max_steps = 80
     whole_body_ok = False
     templates = ("walk to the orange marker", "go stand on the orange circle", "walk over to the orange spot")

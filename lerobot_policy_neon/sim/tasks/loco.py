@@ -25,6 +25,7 @@ def set_base(model, data, x: float, y: float, yaw: float) -> None:
 class WalkAndTouch(Task):
     name = "walk_and_touch"
     axis = "loco"
+    render_camera = "overview"  # follows the robot as it walks up
     max_steps = 90
     whole_body_ok = False  # the walk needs the planar base's locomotion commands
     templates = (

@@ -1,0 +1,93 @@
+"""The README and docs/ pages: every relative link and image resolves, and every `neon ...`
+command they show exists (its --help exits 0)."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [
+    ROOT / "README.md",
+    ROOT / "CHANGELOG.md",
+    *sorted((ROOT / "docs").glob("*.md")),
+    ROOT / "benchmarks" / "README.md",
+]
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _anchors(page: Path) -> set[str]:
+    heads = re.findall(r"^#+ (.+)$", page.read_text(), flags=re.M)
+    return {re.sub(r"[^a-z0-9 -]", "", h.lower()).replace(" ", "-") for h in heads}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_relative_links_and_images_resolve(page):
+    for target in LINK.findall(page.read_text()):
+        if re.match(r"[a-z]+://", target) or target.startswith("mailto:"):
+            continue
+        path, _, anchor = target.partition("#")
+        dest = (page.parent / path).resolve() if path else page
+        assert dest.exists(), f"{page.name}: link {target!r} points at nothing"
+        if anchor and dest.suffix == ".md":
+            assert anchor in _anchors(dest), f"{page.name}: no heading #{anchor} in {dest.name}"
+
+
+def _neon_commands() -> set[tuple[str, ...]]:
+    """(`sim`, `record`), (`serve`,), ... for every `neon <sub> [<subsub>]` shown in a code span or block."""
+    out = set()
+    for page in PAGES:
+        for line in page.read_text().splitlines():
+            for m in re.finditer(r"(?:^|[`$\s])neon ((?:[a-z][a-z-]*)(?: [a-z][a-z-]*)?)", line):
+                out.add(tuple(m.group(1).split()))
+    return out
+
+
+def test_every_neon_command_shown_exists():
+    from lerobot_policy_neon.cli import main
+
+    commands = _neon_commands()
+    assert ("sim", "record") in commands and ("serve",) in commands
+    exe = Path(sys.executable).with_name("neon")
+    for words in sorted(commands):
+        for n in (len(words), 1):  # "neon serve --policy.path" is `serve`; "neon sim record" is both
+            proc = subprocess.run(
+                [str(exe), *words[:n], "--help"], capture_output=True, text=True, timeout=120
+            )
+            if proc.returncode == 0:
+                break
+        else:
+            raise AssertionError(f"`neon {' '.join(words)} --help` fails: {proc.stderr[-500:]}")
+    assert main  # the console script is the package's
+
+
+def test_neon_refuses_flags_it_does_not_know_and_takes_lerobots_spelling(tmp_path, monkeypatch):
+    import lerobot_policy_neon.evaluation.open_loop as open_loop
+    from lerobot_policy_neon.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(
+            [
+                "sim",
+                "record",
+                "--suite",
+                "g1_goal",
+                "--episodes",
+                "1",
+                "--out",
+                str(tmp_path / "x"),
+                "--bogus=1",
+            ]
+        )
+    assert e.value.code == 2 and not (tmp_path / "x").exists()
+    seen = {}
+
+    def parsed_only(policy, repo, root, episodes, horizon, out):  # the evaluation itself is tested elsewhere
+        seen["out"] = out
+        return {"overall": {}, "per_group": {}}
+
+    monkeypatch.setattr(open_loop, "open_loop_eval", parsed_only)
+    main(["eval", "open-loop", "--policy.path=p", "--dataset.repo_id=r", f"--output_dir={tmp_path}"])
+    assert seen["out"] == str(tmp_path)
