@@ -9,7 +9,6 @@ import sys
 
 from .synth import cli as synth_cli
 
-
 # Sub-commands whose remaining arguments go to a LeRobot parser (which checks them itself).
 FORWARDS_REST = ("policy-server", "cache-features", "demo")
 
