@@ -1,10 +1,11 @@
 """Language grounding on the suite: does Neon do what the instruction says?
 
     python benchmarks/language.py [--suites g1_object g1_goal g1_long] [--episodes 100] [--steps 2000]
-                                  [--eval-episodes 50] [--fusion film] [--out outputs/language]
+                                  [--eval-episodes 50] [--fusion query+film] [--out outputs/language]
     python benchmarks/language.py --quick   # tiny twins (CNN and video-language families): the path only
 
-Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record`, seeds from 1000),
+Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record --every-instruction`:
+each scene once per thing its instruction could name; seeds from 1000),
 the feature cache, one Neon policy (CPU preset) trained with the unchanged `lerobot-train`, then on
 held-out seeds (5000+) for each task: success with the recorded phrasings, with held-out phrasings,
 counterfactual swaps (same scene, the instruction names something else: success at the named one and
@@ -68,7 +69,9 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
     )
     repo = f"neon/{suite}"
     if not (data / "meta" / "info.json").is_file():
-        record_suite(suite, args.episodes, data, image_size=image, seed=TRAIN_SEED, repo_id=repo)
+        record_suite(
+            suite, args.episodes, data, image_size=image, seed=TRAIN_SEED, repo_id=repo, every_instruction=True
+        )
     t0 = time.perf_counter()
     train_args = _policy_args(backbone, args.quick, args.fusion)
     root = data
@@ -122,10 +125,10 @@ def evaluate_suite(suite: str, ckpt: Path, args) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--suites", nargs="+", default=["g1_object", "g1_goal", "g1_long"])
-    ap.add_argument("--episodes", type=int, default=100, help="recorded episodes per task")
+    ap.add_argument("--episodes", type=int, default=100, help="recorded scenes per task")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--eval-episodes", type=int, default=50)
-    ap.add_argument("--fusion", default="film", choices=["film", "xattn", "none"])
+    ap.add_argument("--fusion", default="query+film", help="NeonConfig.language_fusion (model/fusion.py)")
     ap.add_argument("--out", type=Path, default=ROOT / "outputs" / "language")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()

@@ -13,8 +13,9 @@ from conftest import have_pretrained_cpu_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 # neon_flow is neon_golf plus --policy.head_type=flow, which test_sim_e2e trains and evaluates through the
-# same CLIs; leaving it out here saves a minute of the suite.
-METHODS = ["neon_golf", "act", "diffusion", "smolvla"]
+# same CLIs; diffusion differs from act only in its row of arguments. Leaving both out saves three
+# minutes of the suite.
+METHODS = ["neon_golf", "act", "smolvla"]
 
 
 @pytest.mark.slow

@@ -65,10 +65,39 @@ def test_a_frame_window_is_accepted_and_must_have_the_window_length(server):
 
 
 def test_reset_and_prometheus_metrics(server):
+    from prometheus_client.parser import text_string_to_metric_families
+
+    from lerobot_policy_neon.g1.embodiment import action_names
+    from lerobot_policy_neon.serving.safety import SafetyConfig, SafetyLayer
+
     assert httpx.post(f"{server.url}/reset").json() == {"status": "reset"}
-    text = httpx.get(f"{server.url}/metrics").text
-    assert 'neon_requests_total{path="/predict",status="200"}' in text
-    assert "neon_predict_latency_seconds_bucket" in text and "neon_predict_latency_seconds_count" in text
+    before = _scrape(server, text_string_to_metric_families)
+    assert post_json(server, request()).status_code == 200
+    assert post_json(server, _bad(lambda d: d.pop("task"))).status_code == 422
+    # a safety layer in the same process (as in deploy-sim) counts its interventions by kind
+    SafetyLayer(action_names("arms_only"), SafetyConfig(fps=10)).estop()
+    after = _scrape(server, text_string_to_metric_families)
+
+    def grew(name, **labels):
+        key = (name, tuple(sorted(labels.items())))
+        return after.get(key, 0) - before.get(key, 0)
+
+    assert grew("neon_requests_total", path="/predict", status="200") == 1
+    assert grew("neon_requests_total", path="/predict", status="422") == 1
+    assert grew("neon_errors_total") == 1
+    assert grew("neon_predict_latency_seconds_count") == 2
+    assert grew("neon_predict_latency_seconds_bucket", le="+Inf") == 2
+    assert after[("neon_model_batches_total", (("size", "1"),))] >= 1
+    assert grew("neon_safety_interventions_total", kind="estop") == 1
+
+
+def _scrape(server, parse) -> dict:
+    """GET /metrics parsed by prometheus-client's own text parser: {(sample, labels): value}."""
+    r = httpx.get(f"{server.url}/metrics")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/plain")
+    return {
+        (s.name, tuple(sorted(s.labels.items()))): s.value for fam in parse(r.text) for s in fam.samples
+    }
 
 
 def _bad(mutate):

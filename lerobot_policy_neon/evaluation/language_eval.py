@@ -40,7 +40,7 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
         odd = run_episode(env, actor, seed, options={"instruction": NONSENSE})
         did = odd.info.get("executed")
         rec["nonsense"].append(
-            "nothing" if did is None else ("the scene's own" if did == named else "another")
+            "nothing" if did is None else ("the scene's own" if did == slot_label(named) else "another")
         )
     for e in envs.values():
         e.close()

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..g1.embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, STAND_POSE, limits
+from .metrics import SAFETY_INTERVENTIONS
 
 log = logging.getLogger("neon.safety")
 
@@ -81,6 +82,7 @@ class SafetyLayer:
 
     def _note(self, now: float, kind: str, detail: str) -> None:
         self.interventions.append({"t": round(now, 4), "kind": kind, "detail": detail})
+        SAFETY_INTERVENTIONS.labels(kind=kind).inc()
         log.warning("safety %s at t=%.3f: %s", kind, now, detail)
 
     def _valid(self, target, now: float) -> np.ndarray | None:

@@ -14,7 +14,6 @@ import hmac
 import ipaddress
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
 
 import torch
 from aiohttp import web
@@ -22,48 +21,9 @@ from aiohttp import web
 from .. import __version__
 from ..g1.embodiment import unit_of
 from .batching import MicroBatcher, model_thread
+from .metrics import CONTENT_TYPE, ServerMetrics
 from .sessions import SessionWindows, session_id
 from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
-
-LATENCY_BUCKETS_S = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
-
-
-@dataclass
-class Metrics:
-    requests: dict[tuple[str, int], int] = field(default_factory=dict)
-    buckets: list[int] = field(default_factory=lambda: [0] * (len(LATENCY_BUCKETS_S) + 1))
-    latency_sum: float = 0.0
-    latency_count: int = 0
-    errors: int = 0
-    batch_sizes: dict[int, int] = field(default_factory=dict)  # shared with the MicroBatcher
-
-    def observe(self, path: str, status: int, seconds: float | None) -> None:
-        self.requests[(path, status)] = self.requests.get((path, status), 0) + 1
-        if status >= 400:
-            self.errors += 1
-        if seconds is not None:
-            self.latency_sum += seconds
-            self.latency_count += 1
-            i = next((k for k, b in enumerate(LATENCY_BUCKETS_S) if seconds <= b), len(LATENCY_BUCKETS_S))
-            self.buckets[i] += 1
-
-    def prometheus(self) -> str:
-        lines = ["# TYPE neon_requests_total counter"]
-        for (path, status), n in sorted(self.requests.items()):
-            lines.append(f'neon_requests_total{{path="{path}",status="{status}"}} {n}')
-        lines += ["# TYPE neon_errors_total counter", f"neon_errors_total {self.errors}"]
-        lines.append("# TYPE neon_predict_latency_seconds histogram")
-        acc = 0
-        for b, n in zip(LATENCY_BUCKETS_S, self.buckets, strict=False):
-            acc += n
-            lines.append(f'neon_predict_latency_seconds_bucket{{le="{b}"}} {acc}')
-        lines.append(f'neon_predict_latency_seconds_bucket{{le="+Inf"}} {acc + self.buckets[-1]}')
-        lines.append(f"neon_predict_latency_seconds_sum {self.latency_sum:.6f}")
-        lines.append(f"neon_predict_latency_seconds_count {self.latency_count}")
-        lines.append("# TYPE neon_model_batches_total counter")
-        for size, n in sorted(self.batch_sizes.items()):
-            lines.append(f'neon_model_batches_total{{size="{size}"}} {n}')
-        return "\n".join(lines) + "\n"
 
 
 class PolicyWorker:
@@ -233,7 +193,7 @@ def build_app(
     model = MicroBatcher(worker.predict_batch, max_batch, executor)
     cfg = worker.policy.config
     windows = SessionWindows(worker.cameras, cfg.n_obs_frames, cfg.frame_stride)
-    metrics = Metrics(batch_sizes=model.batch_sizes)
+    metrics = ServerMetrics(model.batch_sizes)
     slots = asyncio.Semaphore(queue_size)
 
     def error(status: int, message: str, field_name: str | None = None) -> web.Response:
@@ -266,7 +226,7 @@ def build_app(
         return web.json_response(worker.health())
 
     async def metrics_view(_: web.Request) -> web.Response:
-        return web.Response(text=metrics.prometheus(), content_type="text/plain")
+        return web.Response(body=metrics.exposition(), headers={"Content-Type": CONTENT_TYPE})
 
     async def reset(request: web.Request) -> web.Response:
         body = await request.read()
