@@ -114,13 +114,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     dep = sub.add_parser("deploy-sim", help="run the sim G1 through client, server and safety layer")
     dep.add_argument("--policy.path", dest="policy_path", required=True)
-    dep.add_argument("--task", default="reach")
+    dep.add_argument("--task", default="reach_point")
     dep.add_argument("--episodes", type=int, default=10)
     dep.add_argument("--seed", type=int, default=5000)
     dep.add_argument(
         "--realtime", action="store_true", help="wall-clock loop with real latency (default: lockstep)"
     )
     dep.add_argument("--schedule", default="linear", choices=["linear", "exp", "step", "rtc"])
+    for p in (srv, dep):
+        p.add_argument(
+            "--display",
+            nargs="?",
+            const="",
+            default=None,
+            metavar="FILE.rrd",
+            help="live view with rerun: alone, open a viewer; with a .rrd path, record to that file",
+        )
     args, rest = parser.parse_known_args(argv)
     if rest and args.command not in FORWARDS_REST:
         parser.error(f"unrecognized arguments for `neon {args.command}`: {' '.join(rest)}")
@@ -136,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             args.queue_size,
             args.max_body_mb,
             args.max_batch,
+            display=args.display,
         )
         return 0
     if args.command == "deploy-sim":
@@ -148,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
             args.seed,
             lockstep=not args.realtime,
             schedule=args.schedule,
+            display=args.display,
         )
         print(json.dumps(r))
         return 0

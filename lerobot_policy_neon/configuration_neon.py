@@ -89,6 +89,10 @@ class NeonConfig(PreTrainedConfig):
     # task does, yet it is one training sample in ~12; later frames can copy the motion already
     # under way, so without this the words barely move the loss. 0 weighs every frame alike.
     decision_frame_weight: float = 0.0
+    # lerobot-train samples no training frame from the last N of each episode (LeRobot's
+    # EpisodeAwareSampler; its diffusion policy uses it too). With 16-step chunks executed whole,
+    # a short episode is decided at its first frames; the rest only copy the motion under way.
+    drop_n_last_frames: int = 0
 
     # Decoder: "golf" (the "Parameter Golf v2" regression head) or "flow" (flow-matching DiT head).
     head_type: str = "golf"
@@ -174,6 +178,8 @@ class NeonConfig(PreTrainedConfig):
         from .model.fusion import parse_fusion
 
         parse_fusion(self.language_fusion)
+        if self.drop_n_last_frames < 0:
+            raise ValueError(f"NeonConfig.drop_n_last_frames={self.drop_n_last_frames} must be >= 0")
         if self.decision_frame_weight < 0:
             raise ValueError(f"NeonConfig.decision_frame_weight={self.decision_frame_weight} must be >= 0")
         if not 0.0 <= self.paraphrase_prob <= 1.0:

@@ -36,7 +36,35 @@ def test_lockstep_deployment_sends_what_in_process_evaluation_executes(tmp_path)
     assert report["client_errors"] == 0
 
 
-def test_neon_deploy_sim_cli(tmp_path):
+def rrd_entities(path) -> set[str]:
+    """Entity paths of a rerun recording, read back with rerun's own API."""
+    from rerun.experimental import RrdReader
+
+    return set(RrdReader(str(path)).store().schema().entity_paths())
+
+
+def test_neon_deploy_sim_cli_with_a_recorded_live_view(tmp_path):
     ckpt = save_tiny_checkpoint(tmp_path / "ckpt")
-    proc = run_cli("neon", ["deploy-sim", f"--policy.path={ckpt}", "--task=reach", "--episodes=1"])
+    rrd = tmp_path / "live.rrd"
+    args = ["deploy-sim", f"--policy.path={ckpt}", "--task=reach_point", "--episodes=1", f"--display={rrd}"]
+    proc = run_cli("neon", args)
     assert '"pc_success"' in proc.stdout and '"client_errors": 0' in proc.stdout
+    names = NeonG1Env(task="reach_point", image_size=64).names
+    expected = {"/camera/ego_view", "/policy/chunk", "/policy/request_latency_ms"}
+    expected |= {f"/joints/{kind}/{n}" for kind in ("commanded", "measured") for n in names}
+    assert expected <= rrd_entities(rrd)
+
+
+def test_live_view_logs_safety_interventions(tmp_path):
+    from lerobot_policy_neon.serving.live_view import LiveView
+    from lerobot_policy_neon.serving.safety import SafetyLayer
+
+    env = NeonG1Env(task="reach_point", image_size=64)
+    safety = SafetyLayer(env.names, SafetyConfig(fps=10))
+    safety.step(np.full(len(env.names), 99.0), 0.0)  # outside every limit: clamped
+    view = LiveView(str(tmp_path / "safety.rrd"))
+    view.at(0.0)
+    view.interventions(safety.interventions)
+    view.close()
+    assert [n["kind"] for n in safety.interventions] == ["clamped"]
+    assert "/safety/intervention" in rrd_entities(tmp_path / "safety.rrd")

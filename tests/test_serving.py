@@ -95,9 +95,7 @@ def _scrape(server, parse) -> dict:
     """GET /metrics parsed by prometheus-client's own text parser: {(sample, labels): value}."""
     r = httpx.get(f"{server.url}/metrics")
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/plain")
-    return {
-        (s.name, tuple(sorted(s.labels.items()))): s.value for fam in parse(r.text) for s in fam.samples
-    }
+    return {(s.name, tuple(sorted(s.labels.items()))): s.value for fam in parse(r.text) for s in fam.samples}
 
 
 def _bad(mutate):
@@ -301,3 +299,20 @@ def test_a_frame_of_another_size_is_resized_to_the_policys_as_pil_resizes_it(ser
     got, ref = post_json(server, raw_window(big)), post_json(server, raw_window(small))
     assert got.status_code == 200 and got.json()["actions"] == ref.json()["actions"]
     assert got.json()["actions"] != post_json(server, raw_window(frame(seed=4))).json()["actions"]
+
+
+def test_served_requests_show_in_a_recorded_live_view(ckpt, tmp_path):
+    from rerun.experimental import RrdReader
+
+    from lerobot_policy_neon.serving.live_view import LiveView
+
+    view = LiveView(str(tmp_path / "serve.rrd"), "neon_serve")
+    worker = PolicyWorker(*load_policy(ckpt), str(ckpt))
+    with ServerThread(build_app(worker, view=view)) as s:
+        assert post_json(s, request()).status_code == 200
+    view.close()
+    paths = set(RrdReader(str(tmp_path / "serve.rrd")).store().schema().entity_paths())
+    cam = CAM.rsplit(".", 1)[-1]
+    assert {f"/camera/{cam}", "/policy/chunk", "/policy/request_latency_ms"} <= paths
+    assert {f"/joints/commanded/{n}" for n in worker.names} <= paths
+    assert {f"/joints/measured/{n}" for n in worker.state_names} <= paths

@@ -18,6 +18,7 @@ from ..sim.env import NeonG1Env
 from .background import ServerThread
 from .batching import model_thread
 from .client import NeonClient
+from .live_view import LiveView
 from .safety import SafetyConfig, SafetyLayer
 from .server import PolicyWorker, build_app
 
@@ -30,11 +31,13 @@ def run_episodes(
     lockstep: bool,
     safety_config: SafetyConfig | None = None,
     trace: list | None = None,
+    view: LiveView | None = None,
 ) -> dict:
-    """Episodes through client + safety layer; `trace` collects each episode's sent commands."""
+    """Episodes through client + safety layer; `trace` collects each episode's sent commands;
+    `view` shows frames, commanded vs measured joints, chunks, latency and interventions."""
     fps = env.metadata["render_fps"]
     safety = SafetyLayer(env.names, safety_config or SafetyConfig(fps=fps))
-    wins, steps, interventions = 0, 0, 0
+    wins, steps, interventions, clock = 0, 0, 0, 0.0
     for seed in seeds:
         obs, info = env.reset(seed=seed)
         client.task = env.task_description
@@ -43,15 +46,25 @@ def run_episodes(
         t_start, sent = time.perf_counter(), []
         for k in range(env.task_obj.max_steps):
             t = k / fps if lockstep else time.perf_counter() - t_start
+            chunks, notes = len(client.latencies_s), len(safety.interventions)
             client.observe(t, obs["pixels"], obs["agent_pos"])
             cmd = safety.step(client.action(t), t)
             sent.append(cmd)
+            if view is not None:
+                view.at(clock + k / fps)
+                view.frames(obs["pixels"])
+                view.joints("measured", env.names, obs["agent_pos"])
+                view.joints("commanded", env.names, cmd)
+                if len(client.latencies_s) > chunks:
+                    view.chunk(client.latencies_s[-1])
+                view.interventions(safety.interventions[notes:])
             obs, _, done, _, info = env.step(cmd.astype(np.float32))
             steps += 1
             if not lockstep:
                 time.sleep(max(0.0, (k + 1) / fps - (time.perf_counter() - t_start)))
             if done:
                 break
+        clock += (k + 1) / fps
         if trace is not None:
             trace.append(np.asarray(sent))
         wins += bool(info["is_success"])
@@ -80,7 +93,10 @@ def deploy_sim(
     image_size: int | None = None,
     encoding: str = "jpeg",
     safety_config: SafetyConfig | None = None,
+    display: str | None = None,
 ) -> dict:
+    """`display`: "" opens a rerun viewer, "<file>.rrd" records to a file (serving/live_view.py)."""
+    view = LiveView(display, "neon_deploy_sim") if display is not None else None
     executor = model_thread()  # loads the policy and runs it, as in `neon serve`
     policy, pre, post = executor.submit(load_policy, policy_path).result()
     worker = PolicyWorker(policy, pre, post, policy_path)
@@ -100,7 +116,9 @@ def deploy_sim(
         )
         try:
             seeds = range(seed, seed + episodes)
-            return run_episodes(client, env, seeds, lockstep=lockstep, safety_config=safety_config)
+            return run_episodes(client, env, seeds, lockstep=lockstep, safety_config=safety_config, view=view)
         finally:
             client.close()
             env.close()
+            if view is not None:
+                view.close()

@@ -21,6 +21,7 @@ from aiohttp import web
 from .. import __version__
 from ..g1.embodiment import unit_of
 from .batching import MicroBatcher, model_thread
+from .live_view import LiveView
 from .metrics import CONTENT_TYPE, ServerMetrics
 from .sessions import SessionWindows, session_id
 from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
@@ -35,6 +36,8 @@ class PolicyWorker:
         self.cameras = list(cfg.cameras)
         self.state_dim = policy.state_dim
         self.names = list(cfg.action_names)
+        same = self.state_dim == len(self.names)  # the G1 state lists the commanded joints' positions
+        self.state_names = self.names if same else [f"state_{i}" for i in range(self.state_dim)]
         self.image_size = cfg.image_size
 
     def health(self) -> dict:
@@ -188,13 +191,16 @@ def build_app(
     max_body_mb: float = 16,
     max_batch: int = 1,
     executor: ThreadPoolExecutor | None = None,
+    view: LiveView | None = None,
 ) -> web.Application:
-    """`executor`: the model thread (`batching.model_thread`) that loaded the worker's policy."""
+    """`executor`: the model thread (`batching.model_thread`) that loaded the worker's policy;
+    `view`: a rerun live view of every answered request (serving/live_view.py)."""
     model = MicroBatcher(worker.predict_batch, max_batch, executor)
     cfg = worker.policy.config
     windows = SessionWindows(worker.cameras, cfg.n_obs_frames, cfg.frame_stride)
     metrics = ServerMetrics(model.batch_sizes)
     slots = asyncio.Semaphore(queue_size)
+    started = time.perf_counter()
 
     def error(status: int, message: str, field_name: str | None = None) -> web.Response:
         body = {"error": message, **({"field": field_name} if field_name else {})}
@@ -263,6 +269,12 @@ def build_app(
             "model": out["inference_ms"] / 1e3,
             "encode": time.perf_counter() - t_answered,
         }
+        if view is not None:
+            view.at(t0 - started)
+            view.frames({c: obs[c] for c in worker.cameras})
+            view.joints("measured", worker.state_names, obs["observation.state"])
+            view.joints("commanded", worker.names, out["actions"][0])
+            view.chunk(time.perf_counter() - t0)
         return web.Response(body=data, content_type=ctype, headers={"Server-Timing": server_timing(timing)})
 
     async def not_found(_: web.Request) -> web.Response:
@@ -293,7 +305,9 @@ def serve(
     queue_size: int = 8,
     max_body_mb: float = 16,
     max_batch: int = 1,
+    display: str | None = None,
 ) -> None:
+    """`display`: "" opens a rerun viewer, "<file>.rrd" records to a file (serving/live_view.py)."""
     if not is_loopback(host) and not token:
         raise SystemExit(
             f"refusing to bind {host} without --token: only loopback may be served unauthenticated"
@@ -309,6 +323,7 @@ def serve(
         max_body_mb=max_body_mb,
         max_batch=max_batch,
         executor=executor,
+        view=LiveView(display, "neon_serve") if display is not None else None,
     )
     print(f"neon serve: {policy_path} on http://{host}:{port}", flush=True)
     web.run_app(app, host=host, port=port, print=None, access_log=None)
