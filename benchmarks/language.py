@@ -70,7 +70,13 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
     repo = f"neon/{suite}"
     if not (data / "meta" / "info.json").is_file():
         record_suite(
-            suite, args.episodes, data, image_size=image, seed=TRAIN_SEED, repo_id=repo, every_instruction=True
+            suite,
+            args.episodes,
+            data,
+            image_size=image,
+            seed=TRAIN_SEED,
+            repo_id=repo,
+            every_instruction=True,
         )
     t0 = time.perf_counter()
     train_args = _policy_args(backbone, args.quick, args.fusion)

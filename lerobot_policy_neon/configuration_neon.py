@@ -84,14 +84,10 @@ class NeonConfig(PreTrainedConfig):
     control_mode: str = "arms_only"
     chunk_size: int = 16
     n_action_steps: int = 16
-    # Extra loss weight on the frames where a rollout asks for a new chunk (frame_index a multiple
-    # of n_action_steps): with 16-step chunks an episode's first frame alone decides what a short
-    # task does, yet it is one training sample in ~12; later frames can copy the motion already
-    # under way, so without this the words barely move the loss. 0 weighs every frame alike.
-    decision_frame_weight: float = 0.0
     # lerobot-train samples no training frame from the last N of each episode (LeRobot's
-    # EpisodeAwareSampler; its diffusion policy uses it too). With 16-step chunks executed whole,
-    # a short episode is decided at its first frames; the rest only copy the motion under way.
+    # EpisodeAwareSampler; its diffusion policy uses it too). With 16-step chunks executed whole, a
+    # short episode is decided at its first frames, where only the words say what to do; later
+    # frames can copy the motion already under way, and outnumber them ~10 to 1 (docs/suite.md).
     drop_n_last_frames: int = 0
 
     # Decoder: "golf" (the "Parameter Golf v2" regression head) or "flow" (flow-matching DiT head).
@@ -180,8 +176,6 @@ class NeonConfig(PreTrainedConfig):
         parse_fusion(self.language_fusion)
         if self.drop_n_last_frames < 0:
             raise ValueError(f"NeonConfig.drop_n_last_frames={self.drop_n_last_frames} must be >= 0")
-        if self.decision_frame_weight < 0:
-            raise ValueError(f"NeonConfig.decision_frame_weight={self.decision_frame_weight} must be >= 0")
         if not 0.0 <= self.paraphrase_prob <= 1.0:
             raise ValueError(f"NeonConfig.paraphrase_prob={self.paraphrase_prob} must be in [0, 1]")
         _choice("backbone_features", self.backbone_features, ("language", "vision"))

@@ -2,7 +2,8 @@
 
 One multi-task policy for a spatial task (`reach_point`: the marker anywhere, hold it) and a
 language task (`touch_object`: touch the named one of four shuffled objects):
-1. record scripted-expert episodes of both tasks in the MuJoCo sim (one LeRobot v3 dataset),
+1. record scripted-expert episodes of both tasks in the MuJoCo sim (one LeRobot v3 dataset; each
+   touch_object scene once per object, so the words are all that tells its episodes apart),
 2. cache the frozen CPU backbone's features (MobileNetV2 + MiniLM word tokens),
 3. train Neon's decoder from the cache with the unchanged `lerobot-train`,
 4. evaluate with `lerobot-eval --env.task=reach_point,touch_object` on held-out seeds, and measure
@@ -23,6 +24,7 @@ from pathlib import Path
 REPO = "neon/demo_suite"
 TASKS = ("reach_point", "touch_object")
 EVAL_SEED = 5000
+STEPS = 1500  # the demo's training budget (the preset's own `steps` is for full runs)
 PRESET = Path(__file__).resolve().parents[1] / "configs" / "cpu_demo.json"  # the CPU preset the demo trains
 
 
@@ -91,9 +93,10 @@ def run_demo(
     out: str,
     steps: int | None = None,
     extra: list[str] | None = None,
-    episodes: int = 100,
+    scenes: int = 100,
     eval_episodes: int = 50,
 ) -> int:
+    """`scenes` per task (touch_object records each once per object: 4x the episodes)."""
     from .data.feature_cache import build_feature_cache
     from .evaluation.suite_baselines import KINDS, measure
     from .sim.record import record_suite
@@ -101,19 +104,25 @@ def run_demo(
     t_start = time.perf_counter()
     preset = _preset()
     image = preset["policy"]["image_size"]
-    steps = steps or preset["steps"]
+    steps = steps or STEPS
     work = Path(out)
     data, cache, train, evals = work / "data", work / "cache", work / "train", work / "eval"
     for p in (data, cache, train, evals):
         shutil.rmtree(p, ignore_errors=True)
     shutil.rmtree(work / ".data.parts", ignore_errors=True)
 
-    print(
-        f"[1/5] recording {episodes} expert episodes of each of {', '.join(TASKS)} in the G1 sim", flush=True
+    print(f"[1/5] recording {scenes} expert scenes of each of {', '.join(TASKS)} in the G1 sim", flush=True)
+    summary = record_suite(
+        ",".join(TASKS),
+        scenes,
+        data,
+        image_size=image,
+        seed=1000,
+        repo_id=REPO,
+        workers=2,
+        every_instruction=True,
     )
-    print(
-        record_suite(",".join(TASKS), episodes, data, image_size=image, seed=1000, repo_id=REPO), flush=True
-    )
+    print(summary, flush=True)
 
     print(f"[2/5] caching the frozen backbone's features ({preset['policy']['backbone']})", flush=True)
     build_feature_cache(_policy_config(preset), REPO, data, cache)

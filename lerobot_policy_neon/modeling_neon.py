@@ -36,7 +36,6 @@ class NeonPolicy(PreTrainedPolicy):
         super().__init__(config)
         self.cache = _open_cache(config)
         config.validate_features()
-        self._fps = getattr(dataset_meta, "fps", None)  # training data's rate (decision_frame_weight)
         if dataset_meta is not None:
             _check_action_names(config, dataset_meta)
             if config.paraphrase_prob > 0 and not config.paraphrases and dataset_meta.root is not None:
@@ -97,20 +96,8 @@ class NeonPolicy(PreTrainedPolicy):
         per_sample = self.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
             memory, mask, cond, batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask")
         )
-        mse = per_sample.detach().mean().item()
-        per_sample = per_sample * self._decision_weights(batch, per_sample)
         loss = per_sample.mean() if reduction == "mean" else per_sample
-        return loss, {"mse": mse}
-
-    def _decision_weights(self, batch: dict[str, Tensor], like: Tensor) -> Tensor:
-        """1 + decision_frame_weight on frames where a rollout would ask for a new chunk, else 1;
-        normalised to mean 1 over the batch so the learning rate means the same."""
-        extra, stamp = self.config.decision_frame_weight, batch.get("timestamp")
-        if not extra or stamp is None or not self._fps:
-            return torch.ones_like(like)
-        frame = torch.as_tensor(stamp).reshape(len(like), -1)[:, 0].to(like.device) * self._fps
-        w = 1.0 + extra * (frame.round().long() % self.config.n_action_steps == 0).to(like.dtype)
-        return w / w.mean()
+        return loss, {"mse": per_sample.detach().mean().item()}
 
     @torch.no_grad()
     def predict_action_chunk(

@@ -13,6 +13,7 @@ from lerobot_policy_neon.configuration_neon import NeonConfig
         ("backbone_dtype", "int3", "bfloat16"),
         ("backbone_family", "llama", "qwen2_5_vl"),
         ("n_obs_frames", 0, "positive"),
+        ("drop_n_last_frames", -1, ">= 0"),
     ],
 )
 def test_validation_names_field_and_allowed_values(field, value, expect):

@@ -195,24 +195,3 @@ def test_learns_image_and_state_dependent_actions(toy_dataset, toy_dataset_test)
     mse_policy = (pred - target).square().mean(-1)[valid].mean()
     mse_mean = (torch.as_tensor(ds_stats["action"]["mean"]).float() - target).square().mean(-1)[valid].mean()
     assert mse_policy < 0.35 * mse_mean, (mse_policy.item(), mse_mean.item())
-
-
-def test_decision_frame_weight_weighs_the_frames_where_a_rollout_asks_for_a_chunk():
-    class Meta:  # a dataset recorded at 10 fps, no action names to check
-        features = {}
-        fps = 10
-        root = None
-
-    torch.manual_seed(0)
-    plain = NeonPolicy(tiny_config(), dataset_meta=Meta())
-    weighted = NeonPolicy(tiny_config(decision_frame_weight=3.0), dataset_meta=Meta())
-    weighted.load_state_dict(plain.state_dict())
-    batch = live_batch(b=4)
-    batch["action"] = torch.randn(4, 16, 17)
-    batch["timestamp"] = torch.tensor([0.0, 0.1, 1.6, 0.5])  # frames 0, 1, 16, 5; chunks of 16
-    base, _ = plain.forward(dict(batch), reduction="none")
-    got, _ = weighted.forward(dict(batch), reduction="none")
-    expected = base * torch.tensor([4.0, 1.0, 4.0, 1.0]) / 2.5
-    torch.testing.assert_close(got, expected)
-    with pytest.raises(ValueError, match="decision_frame_weight"):
-        tiny_config(decision_frame_weight=-1.0)
