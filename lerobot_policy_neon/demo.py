@@ -98,7 +98,7 @@ def run_demo(
 ) -> int:
     """`scenes` per task (touch_object records each once per object: 4x the episodes)."""
     from .data.feature_cache import build_feature_cache
-    from .evaluation.suite_baselines import KINDS, measure
+    from .evaluation.suite_baselines import KINDS, chance_level, measure
     from .sim.record import record_suite
 
     t_start = time.perf_counter()
@@ -179,7 +179,8 @@ def run_demo(
     for task in TASKS:
         b = baselines[task]
         cells = " | ".join(f"{b[k]:.0%}" for k in KINDS)
-        print(f"| {task} | {b['axis']} | {trained[task]:.0%} | {cells} | {b['chance']:.0%} |")
+        chance = f"{b['chance']:.0%}" if chance_level(task) is not None else "-"  # names nothing to pick
+        print(f"| {task} | {b['axis']} | {trained[task]:.0%} | {cells} | {chance} |")
     for r in runs:
         print(
             f"told {r['instruction']!r}: touched {r['touched'] or 'nothing'}"
@@ -191,7 +192,7 @@ def run_demo(
             t: {"neon": trained[t], **{k: baselines[t][k] for k in KINDS}, "chance": baselines[t]["chance"]}
             for t in TASKS
         },
-        "two_instructions": [{k: r[k] for k in ("instruction", "touched", "success")} for r in runs],
+        "two_instructions": [{k: r[k] for k in ("instruction", "touched", "success", "video")} for r in runs],
         "train_steps": steps,
         "demo_wall_clock_min": round((time.perf_counter() - t_start) / 60, 1),
     }

@@ -40,27 +40,34 @@ def _neon_commands() -> set[tuple[str, ...]]:
     out = set()
     for page in PAGES:
         for line in page.read_text().splitlines():
-            for m in re.finditer(r"(?:^|[`$\s])neon ((?:[a-z][a-z-]*)(?: [a-z][a-z-]*)?)", line):
+            # a command line starts a code line, a code span, or follows a "$ " prompt
+            for m in re.finditer(r"(?:^\s*|`|\$ )neon ((?:[a-z][a-z-]*)(?: [a-z][a-z-]*)?)", line):
                 out.add(tuple(m.group(1).split()))
     return out
 
 
-def test_every_neon_command_shown_exists():
+def _help_exit_code(words: tuple[str, ...]) -> int:
+    """`neon <words> --help` in this process (a fresh `neon` process spends ~17 s importing
+    LeRobot here; the console script is the same `main`, checked once by subprocess below)."""
     from lerobot_policy_neon.cli import main
 
+    try:
+        return main([*words, "--help"]) or 0
+    except SystemExit as done:
+        return done.code or 0
+
+
+def test_every_neon_command_shown_exists(capsys):
     commands = _neon_commands()
     assert ("sim", "record") in commands and ("serve",) in commands
-    exe = Path(sys.executable).with_name("neon")
     for words in sorted(commands):
-        for n in (len(words), 1):  # "neon serve --policy.path" is `serve`; "neon sim record" is both
-            proc = subprocess.run(
-                [str(exe), *words[:n], "--help"], capture_output=True, text=True, timeout=120
-            )
-            if proc.returncode == 0:
-                break
-        else:
-            raise AssertionError(f"`neon {' '.join(words)} --help` fails: {proc.stderr[-500:]}")
-    assert main  # the console script is the package's
+        # "neon serve --policy.path" is `serve`; "neon sim record" is both words
+        if not any(_help_exit_code(words[:n]) == 0 for n in (len(words), 1)):
+            raise AssertionError(f"`neon {' '.join(words)} --help` fails: {capsys.readouterr().err[-500:]}")
+    assert _help_exit_code(("no-such-command",)) != 0  # the check can fail
+    exe = Path(sys.executable).with_name("neon")
+    proc = subprocess.run([str(exe), "serve", "--help"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and "--policy.path" in proc.stdout
 
 
 def test_neon_refuses_flags_it_does_not_know_and_takes_lerobots_spelling(tmp_path, monkeypatch):
@@ -91,3 +98,9 @@ def test_neon_refuses_flags_it_does_not_know_and_takes_lerobots_spelling(tmp_pat
     monkeypatch.setattr(open_loop, "open_loop_eval", parsed_only)
     main(["eval", "open-loop", "--policy.path=p", "--dataset.repo_id=r", f"--output_dir={tmp_path}"])
     assert seen["out"] == str(tmp_path)
+
+
+def test_readme_is_a_front_door_not_a_manual():
+    """Five minutes' reading (about 12 kB); the detail belongs in docs/."""
+    size = len((ROOT / "README.md").read_bytes())
+    assert size <= 12_500, f"README.md is {size} bytes; move detail to docs/"
