@@ -13,7 +13,7 @@ from .synth import cli as synth_cli
 FORWARDS_REST = ("policy-server", "cache-features", "demo")
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="neon", description="Neon: a G1 VLA policy plugin for LeRobot")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="record, train and evaluate the CPU preset end to end")
@@ -130,6 +130,11 @@ def main(argv: list[str] | None = None) -> int:
             metavar="FILE.rrd",
             help="live view with rerun: alone, open a viewer; with a .rrd path, record to that file",
         )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args, rest = parser.parse_known_args(argv)
     if rest and args.command not in FORWARDS_REST:
         parser.error(f"unrecognized arguments for `neon {args.command}`: {' '.join(rest)}")

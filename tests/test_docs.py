@@ -100,6 +100,34 @@ def test_neon_refuses_flags_it_does_not_know_and_takes_lerobots_spelling(tmp_pat
     assert seen["out"] == str(tmp_path)
 
 
+def _leaf_commands(parser, path=()):
+    """(words, subparser) for every `neon` subcommand that takes no further subcommand."""
+    import argparse
+
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        yield path, parser
+        return
+    for name, child in subs[0].choices.items():
+        yield from _leaf_commands(child, (*path, name))
+
+
+def test_every_subcommand_refuses_a_flag_it_does_not_know(capsys):
+    from lerobot_policy_neon.cli import FORWARDS_REST, build_parser, main
+
+    leaves = list(_leaf_commands(build_parser()))
+    assert len(leaves) > 10
+    for words, sub in leaves:
+        if words[0] in FORWARDS_REST:  # the rest goes to a LeRobot parser, which checks it itself
+            continue
+        required = [a for a in sub._actions if a.required]
+        args = [f"{a.option_strings[-1]}=1" if a.option_strings else "1" for a in required]
+        with pytest.raises(SystemExit) as e:
+            main([*words, *args, "--bogus-flag=1"])
+        err = capsys.readouterr().err
+        assert e.value.code == 2 and "--bogus-flag" in err, (words, err)
+
+
 def test_readme_is_a_front_door_not_a_manual():
     """Five minutes' reading (about 12 kB); the detail belongs in docs/."""
     size = len((ROOT / "README.md").read_bytes())

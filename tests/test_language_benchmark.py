@@ -1,0 +1,35 @@
+"""`benchmarks/language.py --quick`: the CNN and the tiny video-language twins go through the same
+language benchmark (record with every instruction, cache where it applies, the real lerobot-train,
+closed-loop language report beside the baselines). The path, not the learning, is checked."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FAMILIES = ("tiny:torchvision", "tiny:qwen2_5_vl", "tiny:smolvlm")
+
+
+@pytest.mark.slow
+def test_language_quick_covers_each_family_with_its_baselines(tmp_path):
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "language.py"), "--quick", "--out", str(tmp_path)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    expected = {f"{task}/{family}" for task in ("touch_object", "push_object") for family in FAMILIES}
+    assert set(report["tasks"]) == expected
+    for row in report["tasks"].values():
+        assert set(row) == {
+            "success",
+            "heldout_phrasing",
+            "follow_rate",
+            "expert",
+            "language_blind",
+            "chance",
+        }
+        assert row["expert"] == 1.0 and row["chance"] == 0.25
+    assert set(report["train_minutes_per_suite"]) == {f"g1_object/{f}" for f in FAMILIES}
+    assert "| nonsense: nothing / own / another |" in proc.stdout
