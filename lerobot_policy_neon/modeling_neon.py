@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections import deque
 from pathlib import Path
 
@@ -38,6 +39,7 @@ class NeonPolicy(PreTrainedPolicy):
         config.validate_features()
         if dataset_meta is not None:
             _check_action_names(config, dataset_meta)
+            _fit_drop_to_episodes(config, dataset_meta)
             if config.paraphrase_prob > 0 and not config.paraphrases and dataset_meta.root is not None:
                 from .data.phrasings import phrasing_groups
 
@@ -438,6 +440,26 @@ def _open_cache(config: NeonConfig):
     for cam, (h, w, c) in cache.camera_shapes.items():
         config.input_features.setdefault(cam, PolicyFeature(FeatureType.VISUAL, (c, h, w)))
     return cache
+
+
+def _fit_drop_to_episodes(config: NeonConfig, dataset_meta) -> None:
+    """lerobot-train's sampler skips every episode no longer than `drop_n_last_frames` and fails on
+    a dataset with none left; keep at least each episode's first frame instead (a warning says so)."""
+    episodes = getattr(dataset_meta, "episodes", None)
+    if not config.drop_n_last_frames or episodes is None:
+        return
+    lengths = [
+        b - a for a, b in zip(episodes["dataset_from_index"], episodes["dataset_to_index"], strict=True)
+    ]
+    shortest = min(lengths, default=config.drop_n_last_frames + 1)
+    if shortest <= config.drop_n_last_frames:
+        logging.getLogger(__name__).warning(
+            "drop_n_last_frames=%d would leave no frame of the %d-frame episodes; using %d",
+            config.drop_n_last_frames,
+            shortest,
+            shortest - 1,
+        )
+        config.drop_n_last_frames = shortest - 1
 
 
 def _check_action_names(config: NeonConfig, dataset_meta) -> None:

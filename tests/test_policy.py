@@ -195,3 +195,25 @@ def test_learns_image_and_state_dependent_actions(toy_dataset, toy_dataset_test)
     mse_policy = (pred - target).square().mean(-1)[valid].mean()
     mse_mean = (torch.as_tensor(ds_stats["action"]["mean"]).float() - target).square().mean(-1)[valid].mean()
     assert mse_policy < 0.35 * mse_mean, (mse_policy.item(), mse_mean.item())
+
+
+def test_drop_n_last_frames_keeps_each_episodes_first_frame():
+    """lerobot-train's sampler fails when drop_n_last_frames leaves no frame of any episode."""
+
+    class Meta:
+        features = {}
+        root = None
+
+        def __init__(self, lengths):
+            ends = torch.tensor(lengths).cumsum(0).tolist()
+            self.episodes = {
+                "dataset_from_index": [e - n for e, n in zip(ends, lengths, strict=True)],
+                "dataset_to_index": ends,
+            }
+
+    short = tiny_config(drop_n_last_frames=8)
+    NeonPolicy(short, dataset_meta=Meta([5, 12, 4]))
+    assert short.drop_n_last_frames == 3
+    long = tiny_config(drop_n_last_frames=8)
+    NeonPolicy(long, dataset_meta=Meta([9, 12]))
+    assert long.drop_n_last_frames == 8
