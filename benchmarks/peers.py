@@ -225,8 +225,8 @@ def _policy_figures(ckpt: Path, task: str, image: int, calls: int = 32, repeats:
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
-    from lerobot_policy_neon.evaluation.chunked_rollout import observation_batch
     from lerobot_policy_neon.sim.env import NeonG1Env
+    from lerobot_policy_neon.sim.env_processor import policy_batch
 
     cfg = PreTrainedConfig.from_pretrained(ckpt)
     cfg.device = "cpu"
@@ -234,7 +234,7 @@ def _policy_figures(ckpt: Path, task: str, image: int, calls: int = 32, repeats:
     pre, _ = make_pre_post_processors(cfg, pretrained_path=str(ckpt))
     env = NeonG1Env(task=task, image_size=image)
     obs, _ = env.reset(seed=EVAL_SEED)
-    batch = observation_batch(obs, env.task_description, {})
+    batch = policy_batch(obs, env.task_description)
     env.close()
     runs = []
     with torch.inference_mode():

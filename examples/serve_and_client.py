@@ -12,9 +12,9 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from lerobot_policy_neon.evaluation.checkpoint import load_policy  # noqa: E402
+from lerobot_policy_neon.g1.safety import SafetyConfig, SafetyLayer  # noqa: E402
 from lerobot_policy_neon.serving.background import ServerThread  # noqa: E402
 from lerobot_policy_neon.serving.client import NeonClient  # noqa: E402
-from lerobot_policy_neon.serving.safety import SafetyConfig, SafetyLayer  # noqa: E402
 from lerobot_policy_neon.serving.server import PolicyWorker, build_app  # noqa: E402
 from lerobot_policy_neon.sim.env import NeonG1Env  # noqa: E402
 

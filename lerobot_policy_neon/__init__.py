@@ -1,21 +1,69 @@
 """Neon: a LeRobot policy plugin for the Unitree G1 (policy type `neon`).
 
-Importing this package registers the `neon` policy config and Neon's processor steps. It stays
-light: every LeRobot CLI imports it at start-up, so models load only when a policy is built.
+Importing this package imports nothing heavy. Neon's LeRobot registrations (the `neon` policy
+config, the `neon_g1` env, the `neon_g1` / `neon_g1_sim` robots, the expert teleoperator and
+Neon's processor steps) are made as soon as LeRobot is loaded: at once when it already is (every
+LeRobot CLI imports LeRobot, then its plugins), else right after a later `import lerobot`. So the
+robot side (`serving.client`, `g1.safety`, `serving.wire`) imports with neither torch nor LeRobot.
 """
 
-from .configuration_neon import NeonConfig
-from .g1.config_real import NeonG1Config
-from .g1.config_sim import NeonG1ExpertConfig, NeonG1SimConfig
-from .processor_neon import NeonTaskProcessorStep
-from .sim.env_config import NeonG1EnvConfig
+from __future__ import annotations
 
-__all__ = [
-    "NeonConfig",
-    "NeonG1Config",
-    "NeonG1EnvConfig",
-    "NeonG1ExpertConfig",
-    "NeonG1SimConfig",
-    "NeonTaskProcessorStep",
-]
+import importlib
+import importlib.abc
+import importlib.util
+import os
+import sys
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before mujoco is imported
+os.environ.setdefault("SVT_LOG", "0")  # the AV1 encoder otherwise prints its banner for every video
+
 __version__ = "0.2.0"
+
+# public name -> the module that defines (and, on import, registers) it
+_EXPORTS = {
+    "NeonConfig": "configuration_neon",
+    "NeonG1Config": "g1.config_real",
+    "NeonG1SimConfig": "sim.config_lerobot_robot",
+    "NeonG1ExpertConfig": "sim.config_lerobot_robot",
+    "NeonTaskProcessorStep": "processor_neon",
+    "NeonG1EnvConfig": "sim.env_config",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def _register() -> None:
+    for module in sorted(set(_EXPORTS.values())):
+        importlib.import_module(f"{__name__}.{module}")
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class _RegisterAfterLeRobot(importlib.abc.MetaPathFinder):
+    """Runs `_register` once the `lerobot` package has been executed, whoever imports it."""
+
+    def find_spec(self, fullname, path, target=None):
+        if fullname != "lerobot":
+            return None
+        sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        if spec is None or spec.loader is None:
+            return spec
+        exec_module = spec.loader.exec_module
+
+        def exec_then_register(module):
+            exec_module(module)
+            _register()
+
+        spec.loader.exec_module = exec_then_register
+        return spec
+
+
+if "lerobot" in sys.modules:
+    _register()
+else:
+    sys.meta_path.insert(0, _RegisterAfterLeRobot())

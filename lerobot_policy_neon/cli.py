@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--realtime", action="store_true", help="wall-clock loop with real latency (default: lockstep)"
     )
     dep.add_argument("--schedule", default="linear", choices=["linear", "exp", "step", "rtc"])
+    dep.add_argument(
+        "--encoding", default="jpeg", choices=["jpeg", "png", "raw"], help="how the client sends frames"
+    )
     for p in (srv, dep):
         p.add_argument(
             "--display",
@@ -139,6 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     if rest and args.command not in FORWARDS_REST:
         parser.error(f"unrecognized arguments for `neon {args.command}`: {' '.join(rest)}")
     if args.command == "serve":
+        from .serving.access import check_bind
+
+        check_bind(args.host, args.token)  # before the server (torch, the policy) is even imported
         from .serving.server import serve
 
         serve(
@@ -163,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
             args.seed,
             lockstep=not args.realtime,
             schedule=args.schedule,
+            encoding=args.encoding,
             display=args.display,
         )
         print(json.dumps(r))
@@ -179,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "card":
         from pathlib import Path
 
-        from .evaluation.model_card import checkpoint_card
+        from .evaluation.checkpoint import checkpoint_card
 
         out = Path(args.out or Path(args.checkpoint) / "README.md")
         out.write_text(checkpoint_card(args.checkpoint, args.eval_info))

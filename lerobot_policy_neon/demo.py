@@ -57,6 +57,7 @@ def two_instructions(ckpt: Path, out: Path, image_size: int, seed: int = EVAL_SE
 
     from .evaluation.policy_actor import PolicyActor
     from .sim.env import NeonG1Env
+    from .sim.rollout import run_episode
 
     env = NeonG1Env(task="touch_object", image_size=image_size, render_size=384)
     actor = PolicyActor(str(ckpt))
@@ -66,14 +67,9 @@ def two_instructions(ckpt: Path, out: Path, image_size: int, seed: int = EVAL_SE
     runs = []
     out.mkdir(parents=True, exist_ok=True)
     for slots in (env.task_obj.slots(), other):
-        obs, info = env.reset(seed=seed, options={"slots": slots})
-        actor.reset(env)
-        frames = [env.render()]
-        for _ in range(env.task_obj.max_steps):
-            obs, _, done, _, info = env.step(actor.act(env, obs))
-            frames.append(env.render())
-            if done:
-                break
+        frames: list = []
+        render = lambda e, _, frames=frames: frames.append(e.render())  # noqa: E731
+        info = run_episode(env, actor, seed, {"slots": slots}, on_step=render).info
         path = out / f"touch_{slots['object'].replace(' ', '_')}.mp4"
         write_video(path, frames, fps=env.metadata["render_fps"])
         executed = info.get("executed") or None

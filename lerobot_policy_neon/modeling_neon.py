@@ -14,6 +14,7 @@ from lerobot.utils.device_utils import resolve_safetensors_device
 from torch import Tensor, nn
 
 from .configuration_neon import NeonConfig
+from .feature_keys import OBS_AUDIO
 from .model.audio_encoder import WhisperAudioEncoder
 from .model.backbones import build_backbone, detect_family, has_pretrained_source
 from .model.backbones.base import resize_frames
@@ -25,7 +26,6 @@ from .model.layers import MLPEncoder
 from .model.modalities import ModalityTokens
 
 TASK = "task"
-OBS_AUDIO = "observation.audio"
 SAVED_PROCESSOR_DIR = "backbone_processor"  # a tokenizer/processor built in code, saved with the checkpoint
 
 

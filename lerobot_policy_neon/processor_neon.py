@@ -27,6 +27,7 @@ from lerobot.processor import (
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from .configuration_neon import NeonConfig
+from .feature_keys import OBS_AUDIO, OBS_LIDAR
 from .processor_eef import RELATIVE_EEF_STATS_KEY, AbsoluteEEFActionsStep, RelativeEEFActionsStep
 
 
@@ -85,10 +86,6 @@ class NeonCurrentStateStep(ProcessorStep):
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
     ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
         return features
-
-
-OBS_AUDIO = "observation.audio"
-OBS_LIDAR = "observation.lidar"
 
 
 def _with_relative_eef_action_stats(stats: dict | None) -> dict | None:

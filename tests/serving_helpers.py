@@ -8,6 +8,7 @@ import io
 import numpy as np
 import torch
 from helpers import features
+from lerobot.configs.types import FeatureType, PolicyFeature
 from PIL import Image
 
 from lerobot_policy_neon.configuration_neon import NeonConfig
@@ -17,9 +18,15 @@ from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
 CAM = "observation.images.ego_view"
 
 
-def save_tiny_checkpoint(path, head_type: str = "golf"):
+def save_tiny_checkpoint(path, head_type: str = "golf", eef_and_lidar: bool = False):
+    """With `eef_and_lidar`, the policy requires `observation.eef_state` and `observation.lidar`."""
     torch.manual_seed(0)
     inp, out = features()
+    extra = {}
+    if eef_and_lidar:
+        inp["observation.eef_state"] = PolicyFeature(FeatureType.STATE, (14,))
+        inp["observation.lidar"] = PolicyFeature(FeatureType.STATE, (128, 4))
+        extra = {"use_eef_state": True, "use_lidar": True, "required_modalities": ["eef_state", "lidar"]}
     cfg = NeonConfig(
         backbone="tiny:torchvision",
         image_size=64,
@@ -30,10 +37,13 @@ def save_tiny_checkpoint(path, head_type: str = "golf"):
         output_features=out,
         head_type=head_type,
         noise_seed=0,
+        **extra,
     )
     policy = NeonPolicy(cfg).eval()
     ones = np.ones(17, np.float32)
     stats = {k: {"mean": ones * 0.1, "std": ones * 0.3} for k in ("observation.state", "action")}
+    if eef_and_lidar:
+        stats["observation.eef_state"] = {"mean": np.zeros(14, np.float32), "std": np.ones(14, np.float32)}
     pre, post = make_neon_pre_post_processors(cfg, stats)
     for obj in (policy, pre, post):
         obj.save_pretrained(path)

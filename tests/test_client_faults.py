@@ -8,9 +8,9 @@ import pytest
 from serving_helpers import frame, save_tiny_checkpoint
 
 from lerobot_policy_neon.evaluation.checkpoint import load_policy
+from lerobot_policy_neon.g1.safety import SafetyConfig, SafetyLayer
 from lerobot_policy_neon.serving.background import ServerThread, free_port
 from lerobot_policy_neon.serving.client import NeonClient
-from lerobot_policy_neon.serving.safety import SafetyConfig, SafetyLayer
 from lerobot_policy_neon.serving.server import PolicyWorker, build_app
 
 pytestmark = pytest.mark.slow

@@ -6,32 +6,65 @@ from helpers import run_cli
 from serving_helpers import save_tiny_checkpoint
 
 from lerobot_policy_neon.evaluation.checkpoint import load_policy
-from lerobot_policy_neon.evaluation.chunked_rollout import rollout_episode
+from lerobot_policy_neon.evaluation.chunked_rollout import ChunkScheduleActor
+from lerobot_policy_neon.g1.safety import SafetyConfig, SafetyLayer
 from lerobot_policy_neon.serving.background import ServerThread
 from lerobot_policy_neon.serving.client import NeonClient
 from lerobot_policy_neon.serving.deploy_sim import run_episodes
-from lerobot_policy_neon.serving.safety import SafetyConfig
 from lerobot_policy_neon.serving.server import PolicyWorker, build_app
 from lerobot_policy_neon.sim.env import NeonG1Env
+from lerobot_policy_neon.sim.rollout import run_episode
 
 pytestmark = pytest.mark.slow
 
 
-def test_lockstep_deployment_sends_what_in_process_evaluation_executes(tmp_path):
+class SafeInProcess:
+    """The in-process reference with the same safety layer in front of the sim as deploy-sim has."""
+
+    def __init__(self, actor, safety, fps):
+        self.actor, self.safety, self.fps = actor, safety, fps
+
+    def reset(self, env):
+        self.actor.reset(env)
+        self.safety.reset(np.where([n.startswith("loco.") for n in env.names], 0.0, env.state()))
+        self.k = 0
+
+    def act(self, env, obs):
+        cmd = self.safety.step(self.actor.act(env, obs), self.k / self.fps, tilt_rad=env.tilt())
+        self.k += 1
+        return cmd.astype(np.float32)
+
+
+@pytest.mark.parametrize("encoding", ["raw", "jpeg"])
+def test_lockstep_deployment_with_the_default_limits_matches_in_process_evaluation(tmp_path, encoding):
+    """The real safety limits on both sides. Raw frames: the chain sends exactly the in-process
+    commands. JPEG (deploy-sim's default): the policy sees compressed frames, so the commands differ
+    by what compression does to this tiny random policy's outputs, bounded here, never by a limit."""
     ckpt = save_tiny_checkpoint(tmp_path / "ckpt")
     policy, pre, post = load_policy(ckpt)
     env = NeonG1Env(task="reach", image_size=64)
-    seeds = [5000, 5001]
-    in_process = [rollout_episode(policy, pre, post, env, s, delay=0, horizon=16, rtc=False) for s in seeds]
-    unlimited = SafetyConfig(fps=10, max_joint_speed=1e9, max_joint_accel=1e12, max_command_rate=1e9)
+    seeds, limits = [5000, 5001], SafetyConfig(fps=10)
+    reference = SafeInProcess(
+        ChunkScheduleActor(policy, pre, post, delay=0, horizon=16, rtc=False),
+        SafetyLayer(env.names, limits),
+        10,
+    )
+    in_process = [run_episode(env, reference, s) for s in seeds]
     trace = []
     with ServerThread(build_app(PolicyWorker(policy, pre, post))) as server:
-        client = NeonClient(server.url, task="", lead_s=-0.05, lockstep=True, encoding="raw", timeout_s=30)
-        report = run_episodes(client, env, seeds, lockstep=True, safety_config=unlimited, trace=trace)
+        client = NeonClient(server.url, task="", lead_s=-0.05, lockstep=True, encoding=encoding, timeout_s=30)
+        report = run_episodes(client, env, seeds, lockstep=True, safety_config=limits, trace=trace)
         client.close()
+    layer = SafetyLayer(env.names, limits)
     for sent, ref in zip(trace, in_process, strict=True):
-        lo, hi = env.action_space.low, env.action_space.high
-        np.testing.assert_allclose(sent, np.clip(ref.actions, lo, hi), atol=1e-4)
+        ref = np.asarray(ref.actions)
+        assert len(sent) == len(ref)
+        steps = np.diff(sent, axis=0)
+        assert (np.abs(steps) <= layer.max_step + 1e-6).all()  # the real velocity limits held
+        if encoding == "raw":
+            np.testing.assert_allclose(sent, ref, atol=1e-4)
+        else:
+            assert 0 < np.abs(sent - ref).max() < 0.02  # measured: 0.002 rad
     assert report["pc_success"] == 100.0 * np.mean([r.success for r in in_process])
     assert report["client_errors"] == 0
 
@@ -56,8 +89,8 @@ def test_neon_deploy_sim_cli_with_a_recorded_live_view(tmp_path):
 
 
 def test_live_view_logs_safety_interventions(tmp_path):
+    from lerobot_policy_neon.g1.safety import SafetyLayer
     from lerobot_policy_neon.serving.live_view import LiveView
-    from lerobot_policy_neon.serving.safety import SafetyLayer
 
     env = NeonG1Env(task="reach_point", image_size=64)
     safety = SafetyLayer(env.names, SafetyConfig(fps=10))

@@ -17,6 +17,7 @@ class FakeUnitreeG1:
 
     def __init__(self):
         self.sent = []
+        self.imu = {}
         self.q = {f"{j.name}.q": 0.1 * i for i, j in enumerate(JOINTS)}
 
     @property
@@ -25,6 +26,7 @@ class FakeUnitreeG1:
 
     def get_observation(self):
         return {
+            **self.imu,
             **self.q,
             **{k.replace(".q", ".dq"): 0.0 for k in self.q},
             "head": np.zeros((48, 64, 3), np.uint8),
@@ -58,35 +60,32 @@ def test_observation_in_control_mode_layout_with_lerobot_keys():
     assert set(r.observation_features) == {*names, "head"}
 
 
-def test_locomotion_commands_map_to_remote_axes_and_joints_are_limited():
-    r, fake = robot(max_joint_step=0.05)
-    obs = r.get_observation()
-    action = {n: obs[n] for n in r.names}
-    action.update({"loco.vx": 0.3, "loco.vy": 0.2, "loco.yaw_rate": -0.5, "kLeftElbow.q": 9.0})
-    r.send_action(action)
-    sent = fake.sent[-1]
-    assert (sent["remote.ly"], sent["remote.lx"], sent["remote.rx"], sent["remote.ry"]) == (
-        0.3,
-        -0.2,
-        0.5,
-        0.0,
-    )
-    assert sent["kLeftElbow.q"] == pytest.approx(obs["kLeftElbow.q"] + 0.05)  # rate-limited towards the limit
-    assert not any(k.startswith("kLeftHip") for k in sent)  # the controller owns the legs
-    assert r.get_observation()["loco.vx"] == 0.3
-
-
-def test_bad_actions_are_refused_and_nothing_is_sent():
+def test_locomotion_commands_map_to_remote_axes_through_the_safety_layer():
     r, fake = robot()
     obs = r.get_observation()
     action = {n: obs[n] for n in r.names}
-    action["kRightWristYaw.q"] = float("nan")
-    with pytest.raises(ValueError, match="kRightWristYaw.q"):
+    action.update({"loco.vx": 0.3, "loco.vy": 0.2, "loco.yaw_rate": -0.5})
+    for _ in range(20):  # the command rate limit (2 m/s^2 at 50 Hz) reaches the target in 20 ticks
         r.send_action(action)
-    del action["kRightWristYaw.q"]
-    with pytest.raises(KeyError, match="kRightWristYaw.q"):
-        r.send_action(action)
-    assert fake.sent == []
+    sent = fake.sent[-1]
+    assert (sent["remote.ly"], sent["remote.lx"], sent["remote.rx"], sent["remote.ry"]) == pytest.approx(
+        (0.3, -0.2, 0.5, 0.0)
+    )
+    first = fake.sent[0]
+    assert first["remote.ly"] == pytest.approx(0.04)  # one tick of the rate limit from standing still
+    assert not any(k.startswith("kLeftHip") for k in sent)  # the controller owns the legs
+    assert r.get_observation()["loco.vx"] == pytest.approx(0.3)
+    r.disconnect()
+
+
+def test_imu_tilt_latches_the_fall_hold():
+    r, fake = robot()
+    tilt = np.radians(60) / 2  # quaternion of a 60 deg roll
+    fake.imu = {"imu.quat.w": np.cos(tilt), "imu.quat.x": np.sin(tilt), "imu.quat.y": 0.0, "imu.quat.z": 0.0}
+    obs = r.get_observation()
+    r.send_action({**{n: obs[n] for n in r.names}, "loco.vx": 0.5})
+    assert r.actuator.layer.latched == "fall" and fake.sent[-1]["remote.ly"] == 0.0
+    r.disconnect()
 
 
 def test_whole_body_sends_every_joint_and_mode_checks():
@@ -94,6 +93,7 @@ def test_whole_body_sends_every_joint_and_mode_checks():
     obs = r.get_observation()
     r.send_action({n: obs[n] for n in r.names})
     assert set(fake.sent[-1]) == {f"{j.name}.q" for j in JOINTS}
+    r.disconnect()
     with pytest.raises(ValueError, match="controller"):
         NeonG1(NeonG1Config(control_mode="upper_body"), robot=FakeUnitreeG1())
     cfg = NeonG1Config()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lerobot_policy_neon.g1.embodiment import action_names, limits
-from lerobot_policy_neon.serving.safety import SafetyConfig, SafetyLayer
+from lerobot_policy_neon.g1.safety import SafetyConfig, SafetyLayer
 
 NAMES = list(action_names("arms_only"))
 

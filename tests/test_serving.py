@@ -68,7 +68,7 @@ def test_reset_and_prometheus_metrics(server):
     from prometheus_client.parser import text_string_to_metric_families
 
     from lerobot_policy_neon.g1.embodiment import action_names
-    from lerobot_policy_neon.serving.safety import SafetyConfig, SafetyLayer
+    from lerobot_policy_neon.g1.safety import SafetyConfig, SafetyLayer
 
     assert httpx.post(f"{server.url}/reset").json() == {"status": "reset"}
     before = _scrape(server, text_string_to_metric_families)

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from lerobot_policy_neon.g1.embodiment import CONTROL_MODES, JOINTS, action_names, limits
+from lerobot_policy_neon.g1.mjcf import ASSETS, build_model
 from lerobot_policy_neon.sim.env import NeonG1Env
 from lerobot_policy_neon.sim.expert import ScriptedExpert
-from lerobot_policy_neon.sim.model import ASSETS, build_model
 from lerobot_policy_neon.sim.tasks import TASKS
 
 

@@ -8,8 +8,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
 from lerobot_policy_neon.cli import main as neon
 from lerobot_policy_neon.data.phrasings import phrasing_groups
+from lerobot_policy_neon.data.provenance import read_provenance
 from lerobot_policy_neon.sim.tasks import TASKS, make_task
-from lerobot_policy_neon.synth.generate import read_provenance
 
 
 @pytest.fixture(scope="module")

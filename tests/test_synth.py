@@ -14,9 +14,10 @@ import yaml
 from helpers import run_cli
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_policy_neon.data.provenance import read_provenance
 from lerobot_policy_neon.g1.embodiment import action_names
 from lerobot_policy_neon.sim.env import NeonG1Env
-from lerobot_policy_neon.synth.generate import _generate_part, generate, read_provenance
+from lerobot_policy_neon.synth.generate import _generate_part, generate
 from lerobot_policy_neon.synth.spec import load_spec, spec_from_dict
 from lerobot_policy_neon.synth.validate import validate
 
@@ -327,3 +328,15 @@ def test_generate_with_a_policy_instead_of_the_expert(tmp_path):
     )  # an untrained policy never succeeds
     with pytest.raises(ValueError, match="not a checkpoint folder"):
         spec_from_dict({"name": "x", "tasks": [{"task": "reach", "episodes": 1}], "policy": str(tmp_path)})
+
+
+def test_a_checkpoint_that_needs_eef_state_and_lidar_drives_synth_generate(tmp_path):
+    from serving_helpers import save_tiny_checkpoint
+
+    ckpt = save_tiny_checkpoint(tmp_path / "ckpt", eef_and_lidar=True)  # requires both modalities
+    spec = _spec(
+        tmp_path, name="mod", tasks=[{"task": "reach", "episodes": 1}], policy=str(ckpt), keep_failures=True
+    )
+    run_cli("neon", ["synth", "generate", str(spec), "--out", str(tmp_path / "mod")])
+    ds = LeRobotDataset("mod", root=tmp_path / "mod", video_backend="pyav")
+    assert ds[0]["observation.eef_state"].shape == (14,) and ds[0]["observation.lidar"].shape == (128, 4)

@@ -16,7 +16,7 @@ from pathlib import Path
 def phrasing_groups(root: str | Path) -> dict[str, list[str]]:
     """{instruction: [the other training phrasings of its meaning]} for a dataset's instructions."""
     from ..sim.tasks import TASKS, make_task
-    from ..synth.generate import read_provenance
+    from .provenance import read_provenance
 
     out: dict[str, list[str]] = {}
     for p in read_provenance(root):

@@ -1,7 +1,9 @@
-"""Load a Neon checkpoint with its saved processors, as LeRobot's own scripts do."""
+"""Load a Neon checkpoint with its saved processors, as LeRobot's own scripts do, and write its card.
+Imports downward only: the policy imports the card's formatting (`model_card.py`), never this."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 
@@ -26,3 +28,28 @@ def load_policy(ckpt: str | Path, device: str = "cpu"):
         to_output=transition_to_policy_action,
     )
     return policy, pre, post
+
+
+def checkpoint_card(ckpt: str | Path, eval_info: str | Path | None = None) -> str:
+    """The card for a local checkpoint folder (`.../checkpoints/<step>/pretrained_model`)."""
+    from .model_card import card_markdown
+
+    ckpt = Path(ckpt)
+    policy, _, _ = load_policy(ckpt)
+    train_file = ckpt / "train_config.json"
+    train = json.loads(train_file.read_text()) if train_file.is_file() else None
+    dataset = None
+    if train and train.get("dataset", {}).get("repo_id"):
+        try:
+            from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+            meta = LeRobotDatasetMetadata(train["dataset"]["repo_id"], root=train["dataset"].get("root"))
+            dataset = {"episodes": meta.total_episodes, "frames": meta.total_frames, "fps": meta.fps}
+        except Exception:  # the dataset may not be on this machine: the card then omits its size
+            dataset = None
+    candidates = [Path(eval_info)] if eval_info else [ckpt / "eval_info.json", ckpt.parent / "eval_info.json"]
+    info = next((json.loads(p.read_text()) for p in candidates if p.is_file()), None)
+    total = sum(p.numel() for p in policy.parameters())
+    return card_markdown(
+        policy.config, policy.trainable_parameters(), total, train=train, dataset=dataset, eval_info=info
+    )

@@ -13,10 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import torch
-from lerobot.envs.utils import preprocess_observation
 
 from ..model.frame_window import FrameWindow
+from ..sim.env_processor import policy_batch
+from ..sim.rollout import run_episode
 
 
 @dataclass
@@ -26,54 +26,62 @@ class Rollout:
     success: bool = False
 
 
-def observation_batch(obs: dict, task: str, windows: dict[str, FrameWindow]) -> dict:
-    """A gym observation as the policy's batch of one, each camera pushed through its frame window;
-    the env's `robot_state` extras (eef_state, lidar) become `observation.<name>`."""
-    batch = preprocess_observation({k: v for k, v in obs.items() if k in ("pixels", "agent_pos")})
-    for key, value in obs.get("robot_state", {}).items():
-        batch[f"observation.{key}"] = torch.as_tensor(value, dtype=torch.float32)[None]
-    for key, window in windows.items():
-        batch[key] = window.push(batch[key])
-    batch["task"] = [task]
-    return batch
+class ChunkScheduleActor:
+    """A policy's chunks executed on a robot's schedule (see the module docstring), as an episode
+    actor for `sim/rollout.py`. `boundaries` lists the steps where a new chunk took over."""
+
+    def __init__(self, policy, pre, post, *, delay: int, horizon: int, rtc: bool):
+        cfg = policy.config
+        if not 0 <= delay < horizon <= cfg.chunk_size:
+            raise ValueError(
+                f"need 0 <= delay ({delay}) < horizon ({horizon}) <= chunk_size ({cfg.chunk_size})"
+            )
+        if cfg.use_relative_actions:
+            raise ValueError("chunked rollouts replay absolute-action policies (use_relative_actions=False)")
+        self.policy, self.pre, self.post = policy, pre, post
+        self.delay, self.horizon, self.rtc = delay, horizon, rtc
+
+    def reset(self, env) -> None:
+        cfg = self.policy.config
+        self.policy.reset()
+        self.windows = {k: FrameWindow(cfg.n_obs_frames, cfg.frame_stride) for k in cfg.cameras}
+        self.chunk = self.actions = self.pending = None
+        self.i, self.step, self.boundaries = 0, 0, []
+
+    def _infer(self, batch, prefix):
+        kwargs = {}
+        if prefix is not None:
+            kwargs = {
+                "inference_delay": self.delay,
+                "prev_chunk_left_over": prefix,
+                "execution_horizon": self.horizon,
+            }
+        chunk = self.policy.predict_action_chunk(self.pre(batch), **kwargs)
+        return chunk[0], self.post(chunk)[0].cpu().numpy()
+
+    def act(self, env, obs) -> np.ndarray:
+        batch = policy_batch(obs, env.task_description)
+        for key, window in self.windows.items():
+            batch[key] = window.push(batch[key])
+        if self.chunk is None:
+            self.chunk, self.actions = self._infer(batch, None)
+        elif (
+            self.i == self.horizon - self.delay
+        ):  # the next chunk's inference starts now, lands `delay` later
+            self.pending = self._infer(batch, self.chunk[self.i :].clone() if self.rtc else None)
+        if self.i == self.horizon:
+            (self.chunk, self.actions), self.pending, self.i = self.pending, None, self.delay
+            self.boundaries.append(self.step)
+        action = self.actions[self.i]
+        self.i, self.step = self.i + 1, self.step + 1
+        return action
 
 
 def rollout_episode(policy, pre, post, env, seed: int, *, delay: int, horizon: int, rtc: bool) -> Rollout:
     """One episode with inference latency of `delay` steps and chunk switches every `horizon` steps."""
-    cfg = policy.config
-    if not 0 <= delay < horizon <= cfg.chunk_size:
-        raise ValueError(f"need 0 <= delay ({delay}) < horizon ({horizon}) <= chunk_size ({cfg.chunk_size})")
-    if cfg.use_relative_actions:
-        raise ValueError("chunked rollouts replay absolute-action policies (use_relative_actions=False)")
-    policy.reset()
-    obs, _ = env.reset(seed=seed)
-    windows = {k: FrameWindow(cfg.n_obs_frames, cfg.frame_stride) for k in cfg.cameras}
-
-    def infer(batch, prefix):
-        model_in = pre(batch)
-        kwargs = {}
-        if prefix is not None:
-            kwargs = {"inference_delay": delay, "prev_chunk_left_over": prefix, "execution_horizon": horizon}
-        chunk = policy.predict_action_chunk(model_in, **kwargs)
-        return chunk[0], post(chunk)[0].cpu().numpy()
-
-    executed, boundaries, info = [], [], {"is_success": False}
-    chunk, actions, pending, i = None, None, None, 0
-    for _ in range(env.task_obj.max_steps):
-        batch = observation_batch(obs, env.task_description, windows)
-        if chunk is None:
-            chunk, actions = infer(batch, None)
-        elif i == horizon - delay:  # the next chunk's inference starts now and lands `delay` steps later
-            pending = infer(batch, chunk[i:].clone() if rtc else None)
-        if i == horizon:
-            (chunk, actions), pending, i = pending, None, delay
-            boundaries.append(len(executed))
-        obs, _, done, _, info = env.step(actions[i])
-        executed.append(actions[i])
-        i += 1
-        if done:
-            break
-    return Rollout(np.asarray(executed), boundaries, bool(info["is_success"]))
+    actor = ChunkScheduleActor(policy, pre, post, delay=delay, horizon=horizon, rtc=rtc)
+    episode = run_episode(env, actor, seed)
+    return Rollout(np.asarray(episode.actions), actor.boundaries, episode.success)
 
 
 def smoothness(rollouts: list[Rollout], fps: float) -> dict:

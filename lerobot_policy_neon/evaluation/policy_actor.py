@@ -12,20 +12,14 @@ from .checkpoint import load_policy
 
 class PolicyActor:
     def __init__(self, checkpoint: str, device: str = "cpu"):
-        from lerobot.processor import PolicyProcessorPipeline
-
-        from ..sim.env_processor import NeonG1RobotStateStep
-
         self.policy, self.pre, self.post = load_policy(checkpoint, device=device)
-        self.env_pre = PolicyProcessorPipeline(steps=[NeonG1RobotStateStep()])
 
     def reset(self, env) -> None:
         self.policy.reset()  # clears its frame history and action queue, as lerobot-eval does
 
     @torch.no_grad()
     def act(self, env, obs) -> np.ndarray:
-        from lerobot.envs.utils import preprocess_observation
+        from ..sim.env_processor import policy_batch
 
-        batch = self.env_pre(preprocess_observation(obs))
-        batch["task"] = [env.task_description]
+        batch = policy_batch(obs, env.task_description)
         return self.post(self.policy.select_action(self.pre(batch)))[0].cpu().numpy()

@@ -30,7 +30,7 @@ class G1Kinematics:
     """FK/IK for both hands over the joint keys of `names` (other joints stay at the stand pose)."""
 
     def __init__(self, names: list[str] | tuple[str, ...]):
-        from ..sim.model import build_model
+        from .mjcf import build_model
 
         self.model = build_model("floor", "planar")
         self.data = mujoco.MjData(self.model)

@@ -2,10 +2,11 @@
 
 Observations keep LeRobot's `<joint>.q` keys (so `lerobot-record` writes the keys Neon trains on);
 the state of a locomotion command is the last command sent (the real robot has no base-velocity
-sensor; the sim reports the measured velocity). Actions: joint targets are clamped to the joint
-limits and rate-limited per tick; (vx, vy, yaw rate) are clamped and mapped onto the locomotion
-controller's remote axes as LeRobot's GR00T/Holosoma controllers read them (vx = ly, vy = -lx,
-yaw rate = -rx). NaN/inf or a missing key is refused with an error, never sent.
+sensor; the sim reports the measured velocity). Actions pass the safety layer (`g1/safety.py`:
+joint and command limits, velocity and acceleration limits, NaN/inf or a missing name rejected and
+held, a stalled policy held then damped by the watchdog, E-stop and IMU fall latches, every
+intervention logged); (vx, vy, yaw rate) are then mapped onto the locomotion controller's remote
+axes as LeRobot's GR00T/Holosoma controllers read them (vx = ly, vy = -lx, yaw rate = -rx).
 """
 
 from __future__ import annotations
@@ -14,7 +15,10 @@ import numpy as np
 from lerobot.robots.robot import Robot
 
 from .config_real import NeonG1Config
-from .embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, action_names, limits
+from .embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, action_names
+from .safety import SafeActuator, tilt_from_quaternion
+
+IMU_QUATERNION = ("imu.quat.w", "imu.quat.x", "imu.quat.y", "imu.quat.z")  # LeRobot unitree_g1 keys
 
 
 class NeonG1(Robot):
@@ -41,9 +45,10 @@ class NeonG1(Robot):
 
             robot = UnitreeG1(config.g1)
         self.robot = robot
-        self.lo, self.hi = limits(self.names)
-        self._last = None
         self._cmd = dict.fromkeys(COMMAND_BY_KEY, 0.0)
+        self._tilt: float | None = None
+        self._started = False
+        self.actuator = SafeActuator(self.names, config.safety, self._send, tilt=lambda: self._tilt)
 
     @property
     def cameras(self) -> dict:
@@ -82,27 +87,28 @@ class NeonG1(Robot):
             raise KeyError(f"the G1 observation lacks {missing}")
         obs = {n: float(raw[n]) if n in JOINT_BY_KEY else float(self._cmd[n]) for n in self.names}
         obs.update({k: v for k, v in raw.items() if k in self.cameras})
-        if self._last is None:
-            self._last = np.array([obs[n] for n in self.names])
+        if all(k in raw for k in IMU_QUATERNION):
+            self._tilt = tilt_from_quaternion(*(float(raw[k]) for k in IMU_QUATERNION))
+        if not self._started:  # the safety layer starts from where the robot is
+            self.actuator.reset(np.array([obs[n] for n in self.names]))
+            self._started = True
         return obs
 
-    def safe_targets(self, action: dict) -> np.ndarray:
-        missing = [n for n in self.names if n not in action]
-        if missing:
-            raise KeyError(f"action lacks {missing} (control_mode {self.config.control_mode!r})")
-        a = np.array([float(action[n]) for n in self.names])
-        bad = [self.names[i] for i in np.flatnonzero(~np.isfinite(a))]
-        if bad:
-            raise ValueError(f"action has NaN/inf for {bad}: refused, nothing sent")
-        a = np.clip(a, self.lo, self.hi)
-        if self._last is not None:
-            joint = np.array([n in JOINT_BY_KEY for n in self.names])
-            step = np.clip(a - self._last, -self.config.max_joint_step, self.config.max_joint_step)
-            a = np.where(joint, self._last + step, a)
-        return a
+    def estop(self) -> None:
+        """Hold the arms, stop walking, until `reset_safety()`."""
+        self.actuator.estop()
+
+    def reset_safety(self) -> None:
+        self.actuator.reset(self.actuator.layer.last)
 
     def send_action(self, action: dict) -> dict:
-        a = self.safe_targets(action)
+        """The command actually sent (after the safety layer), by name."""
+        if not self._started:
+            self.get_observation()
+        a = self.actuator.submit(action)
+        return {n: float(v) for n, v in zip(self.names, a, strict=True)}
+
+    def _send(self, a: np.ndarray) -> None:
         out = {n: float(v) for n, v in zip(self.names, a, strict=True) if n in JOINT_BY_KEY}
         cmd = {n: float(v) for n, v in zip(self.names, a, strict=True) if n in COMMAND_BY_KEY}
         if cmd:
@@ -116,8 +122,7 @@ class NeonG1(Robot):
             )
             self._cmd.update(cmd)
         self.robot.send_action(out)
-        self._last = a
-        return {n: float(v) for n, v in zip(self.names, a, strict=True)}
 
     def disconnect(self) -> None:
+        self.actuator.close()
         self.robot.disconnect()

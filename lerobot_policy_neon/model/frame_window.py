@@ -1,11 +1,9 @@
-"""The temporal frame window of live observations, as LeRobot's loader builds it for training."""
+"""The temporal frame window of live observations, as LeRobot's loader builds it for training.
+Imports no torch until `push` stacks tensors: the robot-side client keeps its windows with it."""
 
 from __future__ import annotations
 
 from collections import deque
-
-import torch
-from torch import Tensor
 
 
 class FrameWindow:
@@ -29,7 +27,9 @@ class FrameWindow:
     def picked(self) -> list:
         return list(self._frames)[:: -self.stride][::-1]
 
-    def push(self, frame: Tensor) -> Tensor:
-        """frame (B, ...) -> window (B, n_frames, ...)."""
+    def push(self, frame):
+        """frame (B, ...) tensor -> window (B, n_frames, ...)."""
+        import torch
+
         self.append(frame)
         return torch.stack(self.picked(), dim=1)

@@ -9,8 +9,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-OBS_EEF = "observation.eef_state"
-OBS_LIDAR = "observation.lidar"
+from ..feature_keys import OBS_EEF, OBS_LIDAR
+
 EEF_DIM = 14  # both hands: position (3) + quaternion wxyz (4), pelvis frame
 
 

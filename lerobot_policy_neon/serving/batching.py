@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import torch
 
+from ..feature_keys import OBS_AUDIO
+
 
 @dataclass
 class _Pending:
@@ -41,7 +43,7 @@ def batch_signature(obs: dict) -> tuple | None:
     Only whole frame windows batch (the server turns single frames into their caller's window
     before this; a lone frame would feed the policy's own history). RTC prefixes and audio windows
     run alone."""
-    if "rtc" in obs or "observation.audio" in obs:
+    if "rtc" in obs or OBS_AUDIO in obs:
         return None
     cams = [k for k in obs if k.startswith("observation.images.")]
     if not cams or not all(isinstance(obs[k], list) for k in cams):  # windows are lists of frames

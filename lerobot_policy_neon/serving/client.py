@@ -13,7 +13,6 @@ None when it has nothing valid, and the safety layer holds or damps.
 
 from __future__ import annotations
 
-import io
 import logging
 import math
 import threading
@@ -23,10 +22,9 @@ from dataclasses import dataclass
 import httpx
 import msgpack
 import numpy as np
-from PIL import Image
 
 from ..model.frame_window import FrameWindow
-from .wire import MSGPACK
+from .wire import ENCODINGS, MSGPACK, encode_frame
 
 log = logging.getLogger("neon.client")
 SCHEDULES = ("linear", "exp", "step", "rtc")
@@ -53,12 +51,6 @@ class Chunk:
         return (len(self.actions) - 1) / self.fps - (t - self.t0)
 
 
-def encode_jpeg(frame: np.ndarray, quality: int = 90) -> bytes:
-    buf = io.BytesIO()
-    Image.fromarray(frame).save(buf, format="JPEG", quality=quality)
-    return buf.getvalue()
-
-
 class NeonClient:
     def __init__(
         self,
@@ -75,6 +67,8 @@ class NeonClient:
     ):
         if schedule not in SCHEDULES:
             raise ValueError(f"schedule={schedule!r}; expected one of {list(SCHEDULES)}")
+        if encoding not in ENCODINGS:
+            raise ValueError(f"encoding={encoding!r}; expected one of {list(ENCODINGS)}")
         self.url, self.task, self.schedule, self.blend_s = url.rstrip("/"), task, schedule, blend_s
         self.encoding, self.lockstep = encoding, lockstep
         headers = {"Content-Type": MSGPACK, "Accept": MSGPACK}
@@ -228,13 +222,7 @@ class NeonClient:
         return {"prefix": rest.tolist(), "inference_delay": max(delay, 0)}
 
     def _frame_doc(self, frame: np.ndarray) -> dict:
-        if self.encoding == "raw":
-            return {
-                "encoding": "raw",
-                "data": np.ascontiguousarray(frame, dtype=np.uint8).tobytes(),
-                "shape": list(frame.shape),
-            }
-        return {"encoding": "jpeg", "data": encode_jpeg(frame)}
+        return encode_frame(frame, self.encoding)
 
     def _post(self, path: str, body: dict) -> dict | None:
         try:

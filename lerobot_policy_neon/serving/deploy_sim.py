@@ -14,13 +14,51 @@ import time
 import numpy as np
 
 from ..evaluation.checkpoint import load_policy
+from ..g1.safety import SafetyConfig, SafetyLayer
 from ..sim.env import NeonG1Env
+from ..sim.rollout import run_episode
 from .background import ServerThread
 from .batching import model_thread
 from .client import NeonClient
 from .live_view import LiveView
-from .safety import SafetyConfig, SafetyLayer
 from .server import PolicyWorker, build_app
+
+
+class ClientActor:
+    """What a robot computer runs, as an episode actor for `sim/rollout.py`: the observation goes to
+    `NeonClient`, the client's action passes the safety layer (with the IMU tilt for its fall
+    latch), and the layer's command is what the sim executes. Without `lockstep` each tick waits for
+    its slot on the wall clock, so the policy's latency is real."""
+
+    def __init__(self, client: NeonClient, safety: SafetyLayer, fps: float, *, lockstep: bool, view=None):
+        self.client, self.safety, self.fps, self.lockstep, self.view = client, safety, fps, lockstep, view
+        self.clock = 0.0  # the live view's time line across episodes
+
+    def reset(self, env) -> None:
+        self.client.task = env.task_description
+        self.client.reset()
+        self.safety.reset(np.where([n.startswith("loco.") for n in env.names], 0.0, env.state()))
+        self.k, self.t_start = 0, time.perf_counter()
+
+    def act(self, env, obs) -> np.ndarray:
+        if self.lockstep:
+            t = self.k / self.fps
+        else:
+            time.sleep(max(0.0, self.k / self.fps - (time.perf_counter() - self.t_start)))
+            t = time.perf_counter() - self.t_start
+        chunks, notes = len(self.client.latencies_s), len(self.safety.interventions)
+        self.client.observe(t, obs["pixels"], obs["agent_pos"])
+        cmd = self.safety.step(self.client.action(t), t, tilt_rad=env.tilt())
+        if self.view is not None:
+            self.view.at(self.clock + self.k / self.fps)
+            self.view.frames(obs["pixels"])
+            self.view.joints("measured", env.names, obs["agent_pos"])
+            self.view.joints("commanded", env.names, cmd)
+            if len(self.client.latencies_s) > chunks:
+                self.view.chunk(self.client.latencies_s[-1])
+            self.view.interventions(self.safety.interventions[notes:])
+        self.k += 1
+        return cmd.astype(np.float32)
 
 
 def run_episodes(
@@ -37,37 +75,15 @@ def run_episodes(
     `view` shows frames, commanded vs measured joints, chunks, latency and interventions."""
     fps = env.metadata["render_fps"]
     safety = SafetyLayer(env.names, safety_config or SafetyConfig(fps=fps))
-    wins, steps, interventions, clock = 0, 0, 0, 0.0
+    actor = ClientActor(client, safety, fps, lockstep=lockstep, view=view)
+    wins, steps, interventions = 0, 0, 0
     for seed in seeds:
-        obs, info = env.reset(seed=seed)
-        client.task = env.task_description
-        client.reset()
-        safety.reset(np.where([n.startswith("loco.") for n in env.names], 0.0, obs["agent_pos"]))
-        t_start, sent = time.perf_counter(), []
-        for k in range(env.task_obj.max_steps):
-            t = k / fps if lockstep else time.perf_counter() - t_start
-            chunks, notes = len(client.latencies_s), len(safety.interventions)
-            client.observe(t, obs["pixels"], obs["agent_pos"])
-            cmd = safety.step(client.action(t), t)
-            sent.append(cmd)
-            if view is not None:
-                view.at(clock + k / fps)
-                view.frames(obs["pixels"])
-                view.joints("measured", env.names, obs["agent_pos"])
-                view.joints("commanded", env.names, cmd)
-                if len(client.latencies_s) > chunks:
-                    view.chunk(client.latencies_s[-1])
-                view.interventions(safety.interventions[notes:])
-            obs, _, done, _, info = env.step(cmd.astype(np.float32))
-            steps += 1
-            if not lockstep:
-                time.sleep(max(0.0, (k + 1) / fps - (time.perf_counter() - t_start)))
-            if done:
-                break
-        clock += (k + 1) / fps
+        episode = run_episode(env, actor, seed)
+        actor.clock += episode.steps / fps
+        steps += episode.steps
         if trace is not None:
-            trace.append(np.asarray(sent))
-        wins += bool(info["is_success"])
+            trace.append(np.asarray(episode.actions))
+        wins += episode.success
         interventions += len(safety.interventions)
         safety.interventions.clear()
     return {

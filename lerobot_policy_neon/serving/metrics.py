@@ -2,7 +2,7 @@
 
 Per server: requests by path and status, errors (4xx/5xx), the /predict latency histogram and the
 model's forwards by batch size (counted by the MicroBatcher, read at scrape time). Safety-layer
-interventions are counted in the process's default registry by kind (`SAFETY_INTERVENTIONS`), so a
+interventions are counted in the process's default registry by kind (`g1/safety.py`), so a
 robot-side process that runs `NeonClient` + `SafetyLayer` exposes them with
 `prometheus_client.start_http_server(port)`, and a server that shares a process with its client
 (`neon deploy-sim`) shows them at /metrics beside its own series.
@@ -15,10 +15,6 @@ from prometheus_client.core import CounterMetricFamily
 
 LATENCY_BUCKETS_S = (0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0)
 CONTENT_TYPE = "text/plain; version=0.0.4"
-
-SAFETY_INTERVENTIONS = Counter(
-    "neon_safety_interventions", "Safety-layer interventions (clamp, rate, stall, estop, fall...)", ["kind"]
-)
 
 
 class _BatchSizes:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import asyncio
 import hmac
-import ipaddress
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -19,12 +18,15 @@ import torch
 from aiohttp import web
 
 from .. import __version__
+from ..feature_keys import OBS_AUDIO
 from ..g1.embodiment import unit_of
+from .access import check_bind
 from .batching import MicroBatcher, model_thread
 from .live_view import LiveView
 from .metrics import CONTENT_TYPE, ServerMetrics
+from .observation_decode import decode_observation, decode_vector
 from .sessions import SessionWindows, session_id
-from .wire import JSON, WireError, decode_body, decode_observation, decode_vector, encode_body
+from .wire import JSON, WireError, decode_body, encode_body
 
 
 class PolicyWorker:
@@ -42,9 +44,7 @@ class PolicyWorker:
 
     def health(self) -> dict:
         cfg = self.policy.config
-        modalities = ["cameras", "observation.state", "task"] + (
-            ["observation.audio"] if cfg.use_audio else []
-        )
+        modalities = ["cameras", "observation.state", "task"] + ([OBS_AUDIO] if cfg.use_audio else [])
         return {
             "status": "ok",
             "version": __version__,
@@ -156,11 +156,15 @@ class PolicyWorker:
         }
 
     def _normalise_actions(self, prefix: torch.Tensor) -> torch.Tensor:
-        stats = self.pre.steps[[type(s).__name__ for s in self.pre.steps].index("NormalizerProcessorStep")]
-        s = stats._tensor_stats.get("action")
-        if s is None or "mean" not in s:
+        """The prefix (physical units) as the policy's normalised actions, by the saved
+        preprocessor's own normaliser step run on an action-only transition."""
+        from lerobot.processor import NormalizerProcessorStep, TransitionKey
+        from lerobot.processor.converters import create_transition
+
+        step = next((s for s in self.pre.steps if isinstance(s, NormalizerProcessorStep)), None)
+        if step is None:
             return prefix
-        return (prefix - s["mean"].cpu()) / s["std"].cpu().clamp_min(1e-8)
+        return step(create_transition(action=prefix))[TransitionKey.ACTION].cpu()
 
 
 def server_timing(seconds: dict[str, float]) -> str:
@@ -172,15 +176,6 @@ def parse_server_timing(header: str) -> dict[str, float]:
     """The inverse of `server_timing`: {name: ms}."""
     parts = (item.split(";dur=") for item in header.split(",") if ";dur=" in item)
     return {name.strip(): float(ms) for name, ms in parts}
-
-
-def is_loopback(host: str) -> bool:
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
 
 
 def build_app(
@@ -308,10 +303,7 @@ def serve(
     display: str | None = None,
 ) -> None:
     """`display`: "" opens a rerun viewer, "<file>.rrd" records to a file (serving/live_view.py)."""
-    if not is_loopback(host) and not token:
-        raise SystemExit(
-            f"refusing to bind {host} without --token: only loopback may be served unauthenticated"
-        )
+    check_bind(host, token)
     from ..evaluation.checkpoint import load_policy
 
     executor = model_thread()  # loads the policy and then runs it (see model_thread)

@@ -14,8 +14,8 @@ import mujoco
 import numpy as np
 
 from ..g1.embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, JOINTS, STAND_POSE, action_names, limits
+from ..g1.mjcf import G1Indices, build_model
 from .lidar import HeadLidar
-from .model import G1Indices, build_model
 from .tasks import READY, make_task
 from .variations import ModelDefaults, apply_to_model, apply_to_scene, load_ranges, sample
 
@@ -156,6 +156,16 @@ class NeonG1Env(gym.Env):
         return self._obs(), self._info(False)
 
     def step(self, action):
+        terminated, info = self.advance(action)
+        return self._obs(), float(info["is_success"]), terminated, False, info
+
+    def observation(self) -> dict:
+        """The current observation, rendered now (what `step` and `reset` return)."""
+        return self._obs()
+
+    def advance(self, action) -> tuple[bool, dict]:
+        """`step` without rendering an observation: (terminated, info). Rendering stays on the
+        thread that owns the GL context while, e.g., a safety watchdog thread advances the physics."""
         action = self._check_action(action)
         d = self.data
         for name, value in zip(self.names, action, strict=True):
@@ -173,7 +183,7 @@ class NeonG1Env(gym.Env):
         fell = (not self.ix.planar) and self._fallen()
         done = bool(success or fell or failure)
         self._outcome = "success" if success else (f"failed: {failure or 'fell'}" if done else "")
-        return self._obs(), float(success), done, False, self._info(success, fell, failure)
+        return done, self._info(success, fell, failure)
 
     def render(self):
         """The evaluation video frame: a camera on the table and both hands (the robot, where it
@@ -278,10 +288,12 @@ class NeonG1Env(gym.Env):
             out += list(r0.T @ (site.xpos - p0)) + list(_quat_of(r0.T @ site.xmat.reshape(3, 3)))
         return np.asarray(out, dtype=np.float32)
 
+    def tilt(self) -> float:
+        """The pelvis tilt from upright (rad), what the G1's IMU gives the safety layer."""
+        return float(np.arccos(np.clip(self.data.body("pelvis").xmat.reshape(3, 3)[2, 2], -1.0, 1.0)))
+
     def _fallen(self) -> bool:
-        d = self.data
-        up = d.body("pelvis").xmat.reshape(3, 3)[2, 2]
-        return bool(d.body("pelvis").xpos[2] < FALL_HEIGHT or up < np.cos(np.radians(45)))
+        return bool(self.data.body("pelvis").xpos[2] < FALL_HEIGHT or self.tilt() > np.radians(45))
 
     def _render(self, camera: str, size: int) -> np.ndarray:
         r = self._renderers.get(size)

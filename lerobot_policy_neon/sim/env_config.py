@@ -17,6 +17,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
+from ..feature_keys import OBS_EEF, OBS_LIDAR
 from ..g1.embodiment import action_names
 from .suites import is_suite, suite_groups, suite_tasks
 from .tasks import TASKS  # numpy only
@@ -71,10 +72,10 @@ class NeonG1EnvConfig(EnvConfig):
             self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
         if self.eef_state:
             self.features["eef_state"] = PolicyFeature(FeatureType.STATE, (14,))
-            self.features_map["eef_state"] = "observation.eef_state"
+            self.features_map["eef_state"] = OBS_EEF
         if self.lidar:
             self.features["lidar"] = PolicyFeature(FeatureType.STATE, (128, 4))
-            self.features_map["lidar"] = "observation.lidar"
+            self.features_map["lidar"] = OBS_LIDAR
 
     def get_env_processors(self):
         from lerobot.processor import PolicyProcessorPipeline

@@ -12,42 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from ..g1.embodiment import action_names
-
-
-def dataset_features(
-    control_mode: str,
-    image_size: int,
-    cameras=("ego_view",),
-    eef_state: bool = False,
-    lidar_points: int = 0,
-) -> dict:
-    names = list(action_names(control_mode))
-    feats = {
-        f"observation.images.{c}": {
-            "dtype": "video",
-            "shape": (image_size, image_size, 3),
-            "names": ["height", "width", "channels"],
-        }
-        for c in cameras
-    }
-    feats["observation.state"] = {"dtype": "float32", "shape": (len(names),), "names": names}
-    feats["action"] = {"dtype": "float32", "shape": (len(names),), "names": names}
-    if eef_state:
-        feats["observation.eef_state"] = {
-            "dtype": "float32",
-            "shape": (14,),
-            "names": [
-                f"{s}_hand.{k}" for s in ("left", "right") for k in ("x", "y", "z", "qw", "qx", "qy", "qz")
-            ],
-        }
-    if lidar_points:
-        feats["observation.lidar"] = {
-            "dtype": "float32",
-            "shape": (lidar_points, 4),
-            "names": ["point", "xyzi"],
-        }
-    return feats
+from .dataset_features import dataset_features
 
 
 def record_expert(

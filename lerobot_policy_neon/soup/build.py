@@ -19,7 +19,7 @@ from PIL import Image
 
 from ..data.layout import DatasetLayout, decode_span
 from ..g1.embodiment import CONTROL_MODES, STAND_POSE
-from ..sim.record import dataset_features
+from ..sim.dataset_features import dataset_features
 from .recipe import Recipe, RecipeError, Source
 
 MASK_KEY = "action_mask"

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..feature_keys import OBS_EEF, OBS_LIDAR
 from .spec import SynthSpec, load_spec
 
 GENERATOR = f"lerobot_policy_neon {version('lerobot_policy_neon')} synth"
@@ -40,6 +41,11 @@ def _parts(spec: SynthSpec) -> list[tuple[str, int, int]]:
     return out
 
 
+def _reads_lidar(checkpoint: str) -> bool:
+    config = json.loads((Path(checkpoint) / "config.json").read_text())
+    return OBS_LIDAR in config.get("input_features", {})
+
+
 def _part_name(task: str, lo: int) -> str:
     return f"{task}-{lo:06d}"
 
@@ -48,14 +54,22 @@ def _generate_part(args) -> dict:
     spec_dict, task, lo, hi, part_dir = args
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from ..sim.dataset_features import dataset_features
     from ..sim.env import NeonG1Env
     from ..sim.expert import ExpertActor
-    from ..sim.record import dataset_features
     from ..sim.rollout import run_episode
     from .spec import spec_from_dict
 
     spec = spec_from_dict(spec_dict)
     tspec = next(t for t in spec.tasks if t.task == task)
+    if spec.policy:
+        from ..evaluation.policy_actor import PolicyActor
+
+        actor = PolicyActor(spec.policy)
+        inputs = actor.policy.config.input_features  # the env gives what the checkpoint reads
+        eef, lidar_points = OBS_EEF in inputs, inputs[OBS_LIDAR].shape[0] if OBS_LIDAR in inputs else 0
+    else:
+        actor, eef, lidar_points = None, False, 0
     env = NeonG1Env(
         task=task,
         control_mode=spec.control_mode,
@@ -63,15 +77,12 @@ def _generate_part(args) -> dict:
         image_size=spec.image_size,
         cameras=tuple(spec.cameras),
         variations=spec.variations,
+        eef_state=eef,
+        lidar=lidar_points > 0,
     )
     if tspec.templates:
         env.task_obj.templates = tuple(tspec.templates)
-    if spec.policy:
-        from ..evaluation.policy_actor import PolicyActor
-
-        actor = PolicyActor(spec.policy)
-    else:
-        actor = ExpertActor(env)
+    actor = actor or ExpertActor(env)
     part_dir = Path(part_dir)
     tmp = part_dir.with_name(part_dir.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -80,7 +91,7 @@ def _generate_part(args) -> dict:
         fps=spec.fps,
         root=tmp,
         robot_type="unitree_g1",
-        features=dataset_features(spec.control_mode, spec.image_size, env.cameras),
+        features=dataset_features(spec.control_mode, spec.image_size, env.cameras, eef, lidar_points),
         use_videos=True,
     )
     provenance, failures = [], 0
@@ -162,6 +173,12 @@ def generate(
         )
     stamp.write_text(spec.hash)
     parts = _parts(spec)
+    if len(parts) > 1 and spec.policy and _reads_lidar(spec.policy):
+        raise ValueError(
+            f"{spec.policy} reads {OBS_LIDAR!r}, a 2-D feature that LeRobot 0.6.1's aggregate_datasets "
+            f"cannot merge across parts; generate one part (one task, episodes_per_part >= its episodes), "
+            f"not {len(parts)}"
+        )
     todo = [
         (spec.to_dict(), task, lo, hi, str(parts_dir / _part_name(task, lo)))
         for task, lo, hi in parts
@@ -189,12 +206,15 @@ def generate(
         raise RuntimeError(f"the expert produced no episode for {spec.name}: every attempt failed")
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
-    aggregate_datasets(
-        repo_ids=[f"neon/synth_{spec.name}_{r.name}" for r in roots],
-        aggr_repo_id=repo_id or f"neon/synth_{spec.name}",
-        roots=roots,
-        aggr_root=tmp,
-    )
+    if len(roots) == 1:  # nothing to merge
+        shutil.copytree(roots[0], tmp)
+    else:
+        aggregate_datasets(
+            repo_ids=[f"neon/synth_{spec.name}_{r.name}" for r in roots],
+            aggr_repo_id=repo_id or f"neon/synth_{spec.name}",
+            roots=roots,
+            aggr_root=tmp,
+        )
     provenance = [
         json.loads(line) for r in roots for line in (r / "provenance.jsonl").read_text().splitlines()
     ]
@@ -214,10 +234,3 @@ def generate(
         "parts_resumed": resumed,
         "spec_hash": spec.hash,
     }
-
-
-def read_provenance(root: str | Path) -> list[dict]:
-    path = Path(root) / "meta" / "provenance.jsonl"
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]

@@ -340,7 +340,7 @@ def label_dataset(
 ) -> dict:
     """Pseudo-label a LeRobot v3 dataset whose actions are withheld (never read). Provenance lines
     are carried over (so `neon synth validate` can rebuild each scene) and marked `actions: idm`."""
-    from .generate import read_provenance
+    from ..data.provenance import read_provenance
 
     labeler, layout = IDMLabeler(idm_dir), DatasetLayout(src)
     out = Path(out)

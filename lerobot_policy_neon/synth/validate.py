@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 from tqdm import tqdm
 
+from ..data.provenance import read_provenance
 from ..g1.embodiment import JOINT_BY_KEY, limits
-from .generate import read_provenance
 
 REASONS = (
     "non_finite",

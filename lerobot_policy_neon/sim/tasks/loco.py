@@ -2,7 +2,7 @@
 walk up (locomotion commands) and then hold a hand on the red marker over the table. Only the
 camera tells where the robot stands and where the marker is.
 
-The walking is the planar-base STAND-IN (sim/model.py): velocity servos move the pelvis as a
+The walking is the planar-base STAND-IN (g1/mjcf.py): velocity servos move the pelvis as a
 perfect walking controller would; no legs walk.
 """
 

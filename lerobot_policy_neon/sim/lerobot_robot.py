@@ -3,7 +3,9 @@
 `lerobot-record --robot.type=neon_g1_sim --teleop.type=neon_g1_expert ...` records a LeRobot v3
 dataset with the same keys as LeRobot's real `unitree_g1` robot (`kLeftElbow.q`, ...; cameras by
 name). The sim episode restarts with a new random scene after success or its step limit, so one
-recorded episode of `--dataset.episode_time_s` covers about one task episode.
+recorded episode of `--dataset.episode_time_s` covers about one task episode. Actions pass the
+safety layer (`g1/safety.py`) as on the real `neon_g1`; its watchdog steps the sim (holding, then
+damping) when no action arrives in time.
 """
 
 from __future__ import annotations
@@ -12,8 +14,9 @@ import numpy as np
 from lerobot.robots.robot import Robot
 from lerobot.teleoperators.teleoperator import Teleoperator
 
-from .config_sim import NeonG1ExpertConfig, NeonG1SimConfig
-from .embodiment import action_names
+from ..g1.embodiment import action_names
+from ..g1.safety import SafeActuator
+from .config_lerobot_robot import NeonG1ExpertConfig, NeonG1SimConfig
 
 # Sim robots alive in this process, by id: the expert teleoperator drives the one with its id.
 _SIMS: dict[str, NeonG1Sim] = {}
@@ -29,6 +32,7 @@ class NeonG1Sim(Robot):
         self.names = action_names(config.control_mode)
         self.env = None
         self._episode = 0
+        self.actuator = SafeActuator(self.names, config.safety, self._step, tilt=lambda: self.env.tilt())
 
     @property
     def cameras(self) -> dict:
@@ -54,7 +58,7 @@ class NeonG1Sim(Robot):
         return True
 
     def connect(self, calibrate: bool = True) -> None:
-        from ..sim.env import NeonG1Env
+        from .env import NeonG1Env
 
         self.env = NeonG1Env(
             task=self.config.task,
@@ -66,11 +70,21 @@ class NeonG1Sim(Robot):
         self.new_episode()
 
     def new_episode(self) -> None:
-        self._obs, _ = self.env.reset(seed=self.config.seed + self._episode)
-        self._episode += 1
-        self._steps, self._done = 0, False
+        with self.actuator.lock:
+            self._obs, _ = self.env.reset(seed=self.config.seed + self._episode)
+            self._episode += 1
+            self._steps, self._done = 0, False
+            loco = np.array([n.startswith("loco.") for n in self.names])
+            self.actuator.reset(np.where(loco, 0.0, self._obs["agent_pos"]))
         for listener in getattr(self, "listeners", []):
             listener()
+
+    def estop(self) -> None:
+        """Hold the arms, stop walking, until `reset_safety()`."""
+        self.actuator.estop()
+
+    def reset_safety(self) -> None:
+        self.actuator.reset(self.actuator.layer.last)
 
     def calibrate(self) -> None:
         pass
@@ -81,21 +95,24 @@ class NeonG1Sim(Robot):
     def get_observation(self) -> dict:
         if self._done:
             self.new_episode()
-        obs = {n: float(v) for n, v in zip(self.names, self._obs["agent_pos"], strict=True)}
-        obs["ego_view"] = self._obs["pixels"]["ego_view"]
+        with self.actuator.lock:  # rendered here, on the caller's thread (it owns the GL context)
+            self._obs = self.env.observation()
+            obs = {n: float(v) for n, v in zip(self.names, self._obs["agent_pos"], strict=True)}
+            obs["ego_view"] = self._obs["pixels"]["ego_view"]
         return obs
 
     def send_action(self, action: dict) -> dict:
-        missing = [n for n in self.names if n not in action]
-        if missing:
-            raise KeyError(f"action is missing {missing} (control_mode {self.config.control_mode!r})")
-        vec = np.array([float(action[n]) for n in self.names])
-        self._obs, _, terminated, _, _ = self.env.step(vec)
-        self._steps += 1
-        self._done = terminated or self._steps >= self.env.task_obj.max_steps
+        """The command actually executed (after the safety layer), by name."""
+        vec = self.actuator.submit(action)
         return {n: float(v) for n, v in zip(self.names, vec, strict=True)}
 
+    def _step(self, cmd: np.ndarray) -> None:
+        terminated, _ = self.env.advance(cmd.astype(np.float32))
+        self._steps += 1
+        self._done = terminated or self._steps >= self.env.task_obj.max_steps
+
     def disconnect(self) -> None:
+        self.actuator.close()
         if self.env is not None:
             self.env.close()
         self.env = None
@@ -142,7 +159,7 @@ class NeonG1Expert(Teleoperator):
         self._connected = True  # lerobot-record connects the teleoperator before the robot
 
     def _attach(self, sim: NeonG1Sim) -> None:
-        from ..sim.expert import ScriptedExpert
+        from .expert import ScriptedExpert
 
         self.expert = ScriptedExpert(sim.env.model, sim.config.control_mode, 1.0 / sim.config.fps)
         sim.listeners = [*getattr(sim, "listeners", []), lambda: self.expert.reset(sim.env.data)]

@@ -14,7 +14,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ..g1.embodiment import JOINTS, STAND_POSE
+from .embodiment import JOINTS, STAND_POSE
 
 ASSETS = Path(__file__).parent / "assets"
 PELVIS_HEIGHT = 0.793

@@ -1,4 +1,9 @@
-"""The safety layer between any policy and the robot: every tick it emits a command within limits.
+"""The one actuation boundary: every command Neon sends to a robot passes the safety layer.
+
+`SafetyLayer` is the per-tick filter; `SafeActuator` is how a robot uses it: `neon_g1` and
+`neon_g1_sim` `send_action` (so lerobot-record, lerobot-rollout and LeRobot's `robot_client`),
+`neon deploy-sim` and the `NeonClient` examples all send through one. Its limits come from the
+embodiment table beside it; its config is the robot config's `safety` field.
 
 Per tick (control period dt): a fresh, finite, right-width target is clamped to the joint and
 command limits from the embodiment table; without one the last safe command is held, and after the
@@ -13,14 +18,20 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from prometheus_client import Counter
 
-from ..g1.embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, STAND_POSE, limits
-from .metrics import SAFETY_INTERVENTIONS
+from .embodiment import COMMAND_BY_KEY, JOINT_BY_KEY, STAND_POSE, limits
 
 log = logging.getLogger("neon.safety")
+SAFETY_INTERVENTIONS = Counter(
+    "neon_safety_interventions", "Safety-layer interventions (clamp, rate, stall, estop, fall...)", ["kind"]
+)
 
 
 @dataclass
@@ -77,10 +88,10 @@ class SafetyLayer:
         self._damping = False
 
     def estop(self, now: float = 0.0) -> None:
-        self._note(now, "estop", "E-stop pressed: holding with zero locomotion until reset()")
+        self.note(now, "estop", "E-stop pressed: holding with zero locomotion until reset()")
         self.latched = "estop"
 
-    def _note(self, now: float, kind: str, detail: str) -> None:
+    def note(self, now: float, kind: str, detail: str) -> None:
         self.interventions.append({"t": round(now, 4), "kind": kind, "detail": detail})
         SAFETY_INTERVENTIONS.labels(kind=kind).inc()
         log.warning("safety %s at t=%.3f: %s", kind, now, detail)
@@ -90,15 +101,15 @@ class SafetyLayer:
             return None
         a = np.asarray(target, dtype=np.float64)
         if a.shape != (len(self.names),):
-            self._note(now, "rejected", f"target has shape {a.shape}, expected ({len(self.names)},)")
+            self.note(now, "rejected", f"target has shape {a.shape}, expected ({len(self.names)},)")
             return None
         if not np.isfinite(a).all():
-            self._note(now, "rejected", "target contains NaN or infinity")
+            self.note(now, "rejected", "target contains NaN or infinity")
             return None
         clipped = np.clip(a, self.lo, self.hi)
         if not np.array_equal(clipped, a):
             bad = [self.names[i] for i in np.flatnonzero(clipped != a)[:3]]
-            self._note(now, "clamped", f"target outside limits on {bad}")
+            self.note(now, "clamped", f"target outside limits on {bad}")
         return clipped
 
     def step(self, target, now: float, tilt_rad: float | None = None) -> np.ndarray:
@@ -108,7 +119,7 @@ class SafetyLayer:
             and self.latched is None
             and abs(tilt_rad) > math.radians(self.cfg.fall_tilt_deg)
         ):
-            self._note(now, "fall", f"IMU tilt {math.degrees(tilt_rad):.0f} deg: holding until reset()")
+            self.note(now, "fall", f"IMU tilt {math.degrees(tilt_rad):.0f} deg: holding until reset()")
             self.latched = "fall"
         fresh = None if self.latched else self._valid(target, now)
         if self.latched:
@@ -119,7 +130,7 @@ class SafetyLayer:
             desired = self.last  # hold
         else:
             if not self._damping:
-                self._note(
+                self.note(
                     now,
                     "watchdog",
                     f"no fresh action for {self.cfg.watchdog_s} s: damping to the safe posture",
@@ -131,3 +142,97 @@ class SafetyLayer:
         out = np.clip(self.last + move, self.lo, self.hi)
         self.last_step, self.last = out - self.last, out
         return out.copy()
+
+
+def tilt_from_quaternion(w: float, x: float, y: float, z: float) -> float:
+    """Angle (rad) between the body's up axis and the world's, from an IMU quaternion [w, x, y, z]."""
+    norm = w * w + x * x + y * y + z * z
+    if not norm > 0:
+        return 0.0
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y) / norm)))
+
+
+class SafeActuator:
+    """A robot's actuation boundary: `submit` passes an action (dict by name, or a vector in `names`
+    order) through the safety layer and sends the result with `send`. After the first action a
+    watchdog thread ticks the layer whenever no action came for 1.5 control periods, so a stalled
+    policy is held, then damped, as the layer's config says. `tilt()` (optional) gives the IMU tilt
+    for the fall latch. Thread-safe: `send` is only ever called under the actuator's lock."""
+
+    def __init__(
+        self,
+        names,
+        config: SafetyConfig,
+        send: Callable[[np.ndarray], None],
+        *,
+        tilt: Callable[[], float | None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        self.names, self.config, self.send, self.tilt, self.clock = list(names), config, send, tilt, clock
+        self.layer = SafetyLayer(self.names, config)
+        self.lock = threading.RLock()
+        self._last_tick: float | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def interventions(self) -> list[dict]:
+        return self.layer.interventions
+
+    def reset(self, current: np.ndarray | None = None) -> None:
+        """Start (again) from the robot's current command; clears the E-stop and fall latches."""
+        with self.lock:
+            self.layer.reset(current)
+            self._last_tick = None
+
+    def vector(self, action) -> np.ndarray | None:
+        """An action as the layer's target vector; a dict missing a name is rejected (logged)."""
+        if not isinstance(action, dict):
+            return action
+        missing = [n for n in self.names if n not in action]
+        if missing:
+            self.layer.note(
+                self.clock(), "rejected", f"action lacks {missing[:3]} of {len(self.names)} names"
+            )
+            return None
+        try:
+            return np.array([float(action[n]) for n in self.names])
+        except (TypeError, ValueError):
+            self.layer.note(self.clock(), "rejected", "action values are not numbers")
+            return None
+
+    def submit(self, action) -> np.ndarray:
+        """One tick with a fresh action: the command sent (always finite and within every limit)."""
+        with self.lock:
+            target = self.vector(action)
+            return self._tick(target)
+
+    def _tick(self, target) -> np.ndarray:
+        now = self.clock()
+        cmd = self.layer.step(target, now, tilt_rad=self.tilt() if self.tilt else None)
+        self.send(cmd)
+        self._last_tick = now
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._watch, name="neon-safety-watchdog", daemon=True)
+            self._thread.start()
+        return cmd
+
+    def estop(self) -> None:
+        """Latch a hold with zero locomotion until `reset()`; sent at once."""
+        with self.lock:
+            self.layer.estop(self.clock())
+            if self._last_tick is not None:
+                self._tick(None)
+
+    def _watch(self) -> None:
+        period = 1.0 / self.config.fps
+        while not self._stop.wait(period / 2):
+            with self.lock:
+                if self._last_tick is not None and self.clock() - self._last_tick >= 1.5 * period:
+                    self._tick(None)
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        self._thread = None

@@ -3,16 +3,19 @@ teleoperator (`--teleop.type=neon_g1_expert`). Light: no MuJoCo import until a d
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from lerobot.robots.config import RobotConfig
 from lerobot.teleoperators.config import TeleoperatorConfig
+
+from ..g1.safety import SafetyConfig
 
 
 @RobotConfig.register_subclass("neon_g1_sim")
 @dataclass
 class NeonG1SimConfig(RobotConfig):
-    """The G1 in Neon's MuJoCo sim, with LeRobot unitree_g1 feature names (`<joint>.q`)."""
+    """The G1 in Neon's MuJoCo sim, with LeRobot unitree_g1 feature names (`<joint>.q`). Its safety
+    layer ticks at the sim's `fps` (`safety.fps` is set from it)."""
 
     id: str | None = "neon_g1_sim"
     task: str = "push"
@@ -20,6 +23,11 @@ class NeonG1SimConfig(RobotConfig):
     fps: int = 10
     image_size: int = 128
     seed: int = 0
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+    def __post_init__(self):
+        super().__post_init__()
+        self.safety.fps = float(self.fps)
 
 
 @TeleoperatorConfig.register_subclass("neon_g1_expert")
