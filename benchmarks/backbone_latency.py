@@ -177,7 +177,7 @@ def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda") -> d
         for _ in range(runs + 2):
             sync()
             t = time.perf_counter()
-            tokens, mask = policy.backbone(frames, batch["task"])
+            tokens, mask = policy.model.backbone(frames, batch["task"])
             sync()
             enc.append(time.perf_counter() - t)
             policy.reset()
@@ -192,8 +192,8 @@ def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda") -> d
     )
     return {
         "model": key,
-        "family": policy.backbone.family,
-        "hidden_size": policy.backbone.hidden_size,
+        "family": policy.model.backbone.family,
+        "hidden_size": policy.model.backbone.hidden_size,
         "tokens": int(mask.sum()),
         "encode_ms_p50": round(1e3 * statistics.median(enc[2:]), 1),
         "predict_chunk_ms_p50": round(1e3 * statistics.median(full[2:]), 1),

@@ -68,7 +68,7 @@ def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
         with torch.no_grad():
             memory, mask, cond = policy.decoder_inputs(batch)
             row[f"decoder_ms_b{b}"] = round(
-                median_ms(lambda m=memory, k=mask, c=cond: policy.head.sample(m, k, c), runs), 3
+                median_ms(lambda m=memory, k=mask, c=cond: policy.model.head.sample(m, k, c), runs), 3
             )
             row[f"predict_chunk_ms_b{b}"] = round(
                 median_ms(lambda bt=batch: policy.predict_action_chunk(bt), max(3, runs // 4)), 2

@@ -30,11 +30,17 @@ _EXPORTS = {
     "NeonG1EnvConfig": "sim.env_config",
 }
 __all__ = sorted(_EXPORTS)
+_REGISTERING = sorted({*_EXPORTS.values(), "processor_eef"})  # processor_eef: Neon's EE action steps
 
 
 def _register() -> None:
-    for module in sorted(set(_EXPORTS.values())):
-        importlib.import_module(f"{__name__}.{module}")
+    """Import every registering module, except one whose import is what loaded LeRobot (it is
+    still running, and registers itself when it completes)."""
+    for module in _REGISTERING:
+        name = f"{__name__}.{module}"
+        spec = getattr(sys.modules.get(name), "__spec__", None)
+        if not getattr(spec, "_initializing", False):
+            importlib.import_module(name)
 
 
 def __getattr__(name: str):

@@ -48,12 +48,28 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("root", help="dataset folder")
     chk.add_argument("--no-decode", action="store_true", help="skip decoding every video frame")
     chk.add_argument("--json", default=None, help="also write the report here")
+    chk.add_argument(
+        "--action-horizon", type=int, default=None, help="warn on episodes shorter than this (GR00T: 16, 50)"
+    )
     groot = sub.add_parser("groot", help="GR00T interchange (LeRobot v2.1 + meta/modality.json)")
     groot_sub = groot.add_subparsers(dest="groot_command", required=True)
     gexp = groot_sub.add_parser("export", help="LeRobot v3 -> GR00T-flavoured LeRobot v2.1")
     gexp.add_argument("src")
     gexp.add_argument("out")
     gexp.add_argument("--vcodec", default="h264", help="codec of the per-episode mp4 files")
+    gexp.add_argument(
+        "--embodiment",
+        default="new_embodiment",
+        choices=["new_embodiment", "unitree_g1"],
+        help="new_embodiment: Neon's groups + a GR00T modality config file; unitree_g1: GR00T's built-in "
+        "G1 groups, keys and language column (from whole_body recordings)",
+    )
+    gexp.add_argument(
+        "--action-horizon",
+        type=int,
+        default=None,
+        help="GR00T's action horizon, to report shorter episodes (default 16; 50 for unitree_g1)",
+    )
     gimp = groot_sub.add_parser("import", help="GR00T LeRobot v2.x -> LeRobot v3")
     gimp.add_argument("src")
     gimp.add_argument("out")
@@ -230,7 +246,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.groot_command == "export":
             from .groot.export import export_groot
 
-            r = export_groot(args.src, args.out, args.vcodec)
+            r = export_groot(
+                args.src,
+                args.out,
+                args.vcodec,
+                embodiment=args.embodiment,
+                action_horizon=args.action_horizon,
+            )
         else:
             from .groot.importer import import_groot
 
@@ -240,7 +262,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "data" and args.data_command == "check":
         from .data.checks import check_dataset, print_report
 
-        report = check_dataset(args.root, decode_videos=not args.no_decode)
+        report = check_dataset(
+            args.root, decode_videos=not args.no_decode, action_horizon=args.action_horizon
+        )
         print_report(report)
         if args.json:
             with open(args.json, "w") as f:

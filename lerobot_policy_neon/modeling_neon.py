@@ -1,4 +1,7 @@
-"""NeonPolicy: frozen backbone -> token projection + proprio encoder -> action head -> 16-step chunk."""
+"""NeonPolicy: frozen backbone -> token projection + proprio encoder -> action head -> 16-step chunk.
+
+LeRobot's policy API (batch parsing, frame window, action queue, RTC, checkpoints, Hub card) over
+`NeonNetwork` (model/network.py), which holds every network, as LeRobot's ACTPolicy holds ACT."""
 
 from __future__ import annotations
 
@@ -15,18 +18,12 @@ from torch import Tensor, nn
 
 from .configuration_neon import NeonConfig
 from .feature_keys import OBS_AUDIO
-from .model.audio_encoder import WhisperAudioEncoder
-from .model.backbones import build_backbone, detect_family, has_pretrained_source
+from .model.backbones import has_pretrained_source
 from .model.backbones.base import resize_frames
-from .model.flow import FlowHead
 from .model.frame_window import FrameWindow
-from .model.fusion import LanguageFusion
-from .model.golf import GolfHead
-from .model.layers import MLPEncoder
-from .model.modalities import ModalityTokens
+from .model.network import SAVED_PROCESSOR_DIR, NeonNetwork, family
 
 TASK = "task"
-SAVED_PROCESSOR_DIR = "backbone_processor"  # a tokenizer/processor built in code, saved with the checkpoint
 
 
 class NeonPolicy(PreTrainedPolicy):
@@ -45,31 +42,11 @@ class NeonPolicy(PreTrainedPolicy):
 
                 config.paraphrases = phrasing_groups(dataset_meta.root)
         self.config = config
+        self.state_dim = config.input_features[OBS_STATE].shape[-1]
         # With a cache, a backbone rebuildable from its public source is only built when live frames
         # arrive (eval, serving); a random twin is built now, since its weights go into the checkpoint.
-        if self.cache is None or not has_pretrained_source(config):
-            self.backbone = build_backbone(config, _saved_processor_dir(config))
-            hidden = self.backbone.hidden_size
-        else:
-            hidden = self.cache.hidden_size
-        d = config.hidden_dim
-        self.token_proj = nn.Sequential(nn.Linear(hidden, d), nn.RMSNorm(d))
-        # families with their own instruction encoder: image tokens are conditioned on the words here
-        self.separates_text = _family(config) == "torchvision"
-        if self.separates_text:
-            self.fusion = LanguageFusion(config.language_fusion, d, config.n_heads)
-        self.state_dim = config.input_features[OBS_STATE].shape[-1]
-        self.proprio = MLPEncoder(self.state_dim, d)
-        self.native_audio = config.use_audio and _family(config) == "qwen2_5_omni"
-        if config.use_audio and not self.native_audio:
-            self.audio_encoder = WhisperAudioEncoder(
-                config.audio_encoder, config.audio_output, config.audio_tokens
-            )
-            self.audio_proj = nn.Sequential(nn.Linear(self.audio_encoder.hidden_size, d), nn.RMSNorm(d))
-            # stands in for the audio tokens when a request carries no audio: fusion width never changes
-            self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
-        self.modalities = ModalityTokens(config, d)
-        self.head = _build_head(config)
+        lazy = self.cache is not None and has_pretrained_source(config)
+        self.model = NeonNetwork(config, self.state_dim, self.cache.hidden_size if lazy else None)
         self.init_rtc_processor()
         self.reset()
 
@@ -82,7 +59,7 @@ class NeonPolicy(PreTrainedPolicy):
         """(Re)build the RTC processor from `config.rtc_config`; lerobot-rollout calls this."""
         cfg = self.config.rtc_config
         self.rtc_processor = RTCProcessor(cfg) if cfg is not None else None
-        self.head.rtc_processor = self.rtc_processor
+        self.model.head.rtc_processor = self.rtc_processor
 
     def get_optim_params(self) -> list[nn.Parameter]:
         return [p for p in self.parameters() if p.requires_grad]
@@ -95,7 +72,7 @@ class NeonPolicy(PreTrainedPolicy):
         memory, mask, cond = self.decoder_inputs(batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
-        per_sample = self.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
+        per_sample = self.model.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
             memory, mask, cond, batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask")
         )
         loss = per_sample.mean() if reduction == "mean" else per_sample
@@ -117,7 +94,7 @@ class NeonPolicy(PreTrainedPolicy):
         `inference_delay` (steps that execute while this call runs), the new chunk continues the
         old one: real-time chunking."""
         memory, mask, cond = self.decoder_inputs(batch, live=self._is_live(batch))
-        return self._sample(
+        return self.model.sample(
             memory,
             mask,
             cond,
@@ -132,7 +109,7 @@ class NeonPolicy(PreTrainedPolicy):
         frames, state, text = self._inputs(batch, live=True)  # every call feeds the frame history
         if not self._action_queue:
             memory, mask, cond = self._from_frames(frames, state, text, batch)
-            chunk = self._sample(memory, mask, cond)[:, : self.config.n_action_steps]
+            chunk = self.model.sample(memory, mask, cond)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
 
@@ -155,27 +132,17 @@ class NeonPolicy(PreTrainedPolicy):
         text = self._paraphrase(text)
         views = self.cache.random_views(len(text)) if self.training else None
         deltas = self.config.observation_delta_indices
-        lookup = self.cache.lookup_split if self.separates_text else self.cache.lookup
-        device = self.token_proj[0].weight.device
-        memory, mask, words = self._fuse(*(p.to(device) for p in lookup(batch["index"], text, deltas, views)))
-        memory, mask = self._add_audio(memory, mask, self._audio(batch))
-        memory, mask = self._add_modalities(memory, mask, batch)
-        return memory, mask, self._cond(state, words)
+        lookup = self.cache.lookup_split if self.model.separates_text else self.cache.lookup
+        parts = lookup(batch["index"], text, deltas, views)
+        return self.model.from_backbone_parts(parts, state, self._audio(batch), batch)
 
     def _from_frames(self, frames, state, text, batch) -> tuple[Tensor, Tensor, Tensor]:
-        memory, mask, words = self._memory(frames, text, self._audio(batch), batch)
-        return memory, mask, self._cond(state, words)
-
-    def _sample(self, memory: Tensor, mask: Tensor, cond: Tensor, **kwargs) -> Tensor:
-        seed = self.config.noise_seed
-        if seed is not None and kwargs.get("noise") is None:
-            kwargs["generator"] = torch.Generator(memory.device).manual_seed(seed)
-        return self.head.sample(memory, mask, cond, **kwargs)
-
-    def _cond(self, state: Tensor, words: Tensor | None) -> Tensor:
-        """The head's conditioning: the proprio token, plus what the words ask for (fusion 'query')."""
-        cond = self.proprio(state)
-        return cond if words is None else cond + words
+        audio = self._audio(batch)
+        if self.config.use_audio and audio is None and "audio" in self.config.required_modalities:
+            raise KeyError(
+                f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
+            )
+        return self.model.from_frames(frames, state, text, audio, batch)
 
     # ----------------------------------------------------------------- inputs
     def _is_live(self, batch: dict[str, Tensor]) -> bool:
@@ -229,36 +196,6 @@ class NeonPolicy(PreTrainedPolicy):
             return audio[None]
         return audio[:, -1] if audio.ndim == 3 else audio  # (B, T, samples) windows: the current one
 
-    def _memory(
-        self, frames: Tensor, text: list[str], audio: Tensor | None = None, batch: dict | None = None
-    ) -> tuple[Tensor, Tensor, Tensor | None]:
-        if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
-            self.backbone = build_backbone(self.config, _saved_processor_dir(self.config))
-            self.backbone.to(self.token_proj[0].weight.device)
-        if self.config.use_audio and audio is None and "audio" in self.config.required_modalities:
-            raise KeyError(
-                f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
-            )
-        if self.separates_text:
-            memory, mask, words = self._fuse(*self.backbone.split(frames, text))
-        else:
-            memory, mask, words = self._fuse(
-                *self.backbone(frames, text, audio if self.native_audio else None)
-            )
-        memory, mask = self._add_audio(memory, mask, audio)
-        return (*self._add_modalities(memory, mask, batch or {}), words)
-
-    def _fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
-        """Backbone output -> decoder memory, mask and the words' addition to the conditioning:
-        (tokens, mask) projected; or (image tokens, mask, word tokens, mask) projected, fused
-        (model/fusion.py), then side by side."""
-        if len(parts) == 2:
-            return self.token_proj(parts[0].float()), parts[1], None
-        img, img_mask, txt, txt_mask = parts
-        img, txt = self.token_proj(img.float()), self.token_proj(txt.float())
-        img, words = self.fusion(img, txt, txt_mask)
-        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1), words
-
     def _paraphrase(self, text: list[str]) -> list[str]:
         """Training only: swap instructions for other phrasings of the same meaning."""
         table, p = self.config.paraphrases, self.config.paraphrase_prob
@@ -272,25 +209,6 @@ class NeonPolicy(PreTrainedPolicy):
             out.append(t)
         return out
 
-    def _add_modalities(self, memory: Tensor, mask: Tensor, batch: dict) -> tuple[Tensor, Tensor]:
-        """Append one token per enabled extra modality (its encoding or its absent embedding)."""
-        if not len(self.modalities):
-            return memory, mask
-        extra = self.modalities(batch, memory.shape[0], memory.device).to(memory.dtype)
-        return torch.cat([memory, extra], dim=1), torch.cat([mask, mask.new_ones(extra.shape[:2])], dim=1)
-
-    def _add_audio(self, memory: Tensor, mask: Tensor, audio: Tensor | None) -> tuple[Tensor, Tensor]:
-        """Append the Whisper audio tokens (or the learned 'absent' tokens) to the backbone tokens."""
-        if "audio_encoder" not in self._modules:
-            return memory, mask
-        b = memory.shape[0]
-        if audio is None:
-            extra = self.audio_absent[None].expand(b, -1, -1)
-        else:
-            extra = self.audio_proj(self.audio_encoder(audio).to(memory.device))
-        keep = mask.new_ones(b, extra.shape[1])
-        return torch.cat([memory, extra], dim=1), torch.cat([mask, keep], dim=1)
-
     # ----------------------------------------------------------------- checkpoints
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """Frozen pretrained backbone weights are referenced by id/revision in config.json, not saved."""
@@ -299,7 +217,8 @@ class NeonPolicy(PreTrainedPolicy):
         state = {k: v for k, v in state.items() if not k.startswith(frozen)}
         state = {k: v.contiguous() for k, v in state.items()}
         super()._save_pretrained(save_directory, state_dict=state)
-        processor = self.backbone.code_built_processor() if "backbone" in self._modules else None
+        backbone = self.model._modules.get("backbone")
+        processor = backbone.code_built_processor() if backbone is not None else None
         if processor is not None:
             processor.save_pretrained(str(Path(save_directory) / SAVED_PROCESSOR_DIR))
 
@@ -320,6 +239,8 @@ class NeonPolicy(PreTrainedPolicy):
         from safetensors.torch import load_file
 
         state = load_file(model_file, device=resolve_safetensors_device(map_location))
+        if state and not any(k.startswith("model.") for k in state):  # saved before NeonNetwork (0.2)
+            state = {f"model.{k}": v for k, v in state.items()}
         missing, unexpected = model.load_state_dict(state, strict=False)
         frozen = model._frozen_pretrained_prefixes()
         missing = [k for k in missing if not k.startswith(frozen)]
@@ -366,51 +287,10 @@ class NeonPolicy(PreTrainedPolicy):
 
     def _frozen_pretrained_prefixes(self) -> tuple[str, ...]:
         """State-dict prefixes rebuilt from a public source at load time, so never saved."""
-        prefixes = ("backbone.",) if has_pretrained_source(self.config) else ()
-        audio = self._modules.get("audio_encoder")
-        if audio is not None and audio.pretrained_source:
-            prefixes += ("audio_encoder.",)
-        return prefixes
+        return tuple(f"model.{p}" for p in self.model.frozen_pretrained_prefixes())
 
     def trainable_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
-
-
-def _family(config: NeonConfig) -> str:
-    return config.backbone_family or detect_family(config.backbone, config.backbone_revision)
-
-
-def _build_head(config: NeonConfig) -> nn.Module:
-    d = config.hidden_dim
-    if config.head_type == "flow":
-        return FlowHead(
-            d,
-            config.chunk_size,
-            config.action_dim,
-            n_layers=config.flow_layers,
-            n_heads=config.n_heads,
-            mlp_ratio=config.mlp_ratio,
-            dropout=config.dropout,
-            num_steps=config.flow_steps,
-            time_beta=tuple(config.flow_time_beta),
-        )
-    return GolfHead(
-        d,
-        config.chunk_size,
-        config.action_dim,
-        conditioning=config.conditioning,
-        n_blocks=config.n_blocks,
-        mlp_ratio=config.mlp_ratio,
-        n_heads=config.n_heads,
-        n_xattn_layers=config.n_xattn_layers,
-        cap=config.softcap,
-        dropout=config.dropout,
-    )
-
-
-def _saved_processor_dir(config: NeonConfig) -> str | None:
-    path = Path(config.pretrained_path) / SAVED_PROCESSOR_DIR if config.pretrained_path else None
-    return str(path) if path is not None and path.is_dir() else None
 
 
 def _open_cache(config: NeonConfig):
@@ -428,7 +308,7 @@ def _open_cache(config: NeonConfig):
         and all(k in config.input_features for k in config.camera_keys)
     ):
         return None  # a checkpoint trained from a cache, now used on live frames (eval, serving)
-    if config.use_audio and _family(config) == "qwen2_5_omni":
+    if config.use_audio and family(config) == "qwen2_5_omni":
         raise ValueError(
             "feature_cache with use_audio=True on Qwen2.5-Omni: the cache holds the video + text tokens only, "
             "and Omni mixes audio into them; train live (no feature_cache) or with use_audio=False"

@@ -9,7 +9,7 @@ Every step LeRobot's loaders override by name is present, so a checkpoint reload
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import torch
 from lerobot.configs import PipelineFeatureType, PolicyFeature
@@ -26,9 +26,10 @@ from lerobot.processor import (
 )
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from .configuration_neon import NeonConfig
 from .feature_keys import OBS_AUDIO, OBS_LIDAR
-from .processor_eef import RELATIVE_EEF_STATS_KEY, AbsoluteEEFActionsStep, RelativeEEFActionsStep
+
+if TYPE_CHECKING:
+    from .configuration_neon import NeonConfig
 
 
 @ProcessorStepRegistry.register(name="neon_task_processor")
@@ -90,6 +91,8 @@ class NeonCurrentStateStep(ProcessorStep):
 
 def _with_relative_eef_action_stats(stats: dict | None) -> dict | None:
     """The dataset's statistics with `action` replaced by those of the relative-EE action."""
+    from .processor_eef import RELATIVE_EEF_STATS_KEY
+
     if stats is None:
         return None
     if RELATIVE_EEF_STATS_KEY not in stats:
@@ -118,6 +121,8 @@ def make_neon_pre_post_processors(
     steps.normalize.features.pop(OBS_LIDAR, None)
     names = list(config.action_feature_names or config.action_names)
     if config.action_space == "relative_eef":
+        from .processor_eef import AbsoluteEEFActionsStep, RelativeEEFActionsStep
+
         relative = RelativeEEFActionsStep(enabled=True, action_names=names)
         absolute = AbsoluteEEFActionsStep(enabled=True, relative_step=relative)
     else:

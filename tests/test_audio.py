@@ -69,7 +69,7 @@ def test_audio_path_trains_and_round_trips(tmp_path):
     batch["action"] = torch.randn(4, 16, 17)
     loss, _ = policy(batch)
     loss.backward()
-    assert policy.audio_proj[0].weight.grad.abs().sum() > 0
+    assert policy.model.audio_proj[0].weight.grad.abs().sum() > 0
     policy.eval().save_pretrained(tmp_path)
     again = NeonPolicy.from_pretrained(tmp_path).eval()
     live = {**live_batch(), AUDIO: tone()}
@@ -101,6 +101,6 @@ def test_waveform_is_not_normalised_by_the_preprocessor():
 
 def test_omni_hears_natively_without_whisper():
     policy = NeonPolicy(audio_config(backbone="tiny:qwen2_5_omni", image_size=56))
-    assert policy.native_audio and "audio_encoder" not in policy._modules
+    assert policy.model.native_audio and "audio_encoder" not in policy.model._modules
     batch = {**live_batch(image=56), AUDIO: tone()}
     assert policy.predict_action_chunk(batch).shape == (2, 16, 17)

@@ -158,3 +158,32 @@ def test_v3_defects_and_cli_exit_code(sim_reach_small, tmp_path):
     assert json.loads((tmp_path / "r.json").read_text())["layout"] == "v3"
     with pytest.raises(AssertionError, match=r"failed \(1\)"):
         run_cli("neon", ["data", "check", str(root)])
+
+
+def test_a_reset_inside_an_episode_is_a_state_jump_and_skips_are_reported(sim_reach_small, tmp_path):
+    """The defect lerobot-record once had (the sim restarted its scene mid-episode): a joint jumps
+    faster than the safety layer's speed allows, named by episode, frame and joint."""
+    root = tmp_path / "sim"
+    shutil.copytree(sim_reach_small, root)
+    data = root / "data/chunk-000/file-000.parquet"
+    df = pd.read_parquet(data)
+    names = json.loads((root / "meta/info.json").read_text())["features"]["observation.state"]["names"]
+    elbow = names.index("kLeftElbow.q")
+    rows = np.flatnonzero(df["episode_index"].to_numpy() == 1)
+    state = np.stack(df["observation.state"].to_numpy())
+    state[rows[6] :, elbow] -= 1.25  # the jump of the bug report: 1.091 -> -0.159 between two frames
+    df["observation.state"] = list(state.astype(np.float32))
+    df.to_parquet(data)
+    report = check_dataset(root, decode_videos=False, progress=False)
+    jumps = [f for f in report["findings"] if f["check"] == "state_jump"]
+    assert [(f["episode"], f["key"]) for f in jumps] == [(1, "kLeftElbow.q")]
+    assert "frames 5 and 6" in jumps[0]["message"]
+    long = check_dataset(sim_reach_small, decode_videos=False, progress=False, action_horizon=10_000)
+    assert {f["check"] for f in long["findings"]} == {"horizon"}  # every episode is shorter than that
+
+
+def test_skipped_checks_say_why(gr1_groot):
+    report = check_dataset(gr1_groot, decode_videos=False, progress=False)
+    assert report["checks_skipped"] == {
+        "state_jump: observation.state names no G1 joint (e.g. 'kLeftElbow.q')": 5
+    }

@@ -94,7 +94,7 @@ def test_cached_and_live_training_give_the_same_loss_and_predictions(cache, toy_
     loss_cached, _ = cached(no_video)
     torch.testing.assert_close(loss_cached, loss_live, rtol=5e-3, atol=1e-4)
     # the same checkpoint on live frames (its backbone built) predicts what the cache predicts
-    tok_live, _ = live.backbone(live._inputs(b, live=False)[0], b["task"])
+    tok_live, _ = live.model.backbone(live._inputs(b, live=False)[0], b["task"])
     tok_cache, _ = cached.cache.lookup(b["index"], b["task"], live_cfg.observation_delta_indices)
     torch.testing.assert_close(tok_cache, tok_live, rtol=2e-3, atol=2e-3)
 
@@ -169,7 +169,7 @@ def test_pooled_tokens_match_live_and_are_part_of_the_identity(cache, toy_datase
     pre, _ = make_neon_pre_post_processors(cfg, stats)
     b = pre(dict(batch))
     live = NeonPolicy(cfg)
-    tok_live, _ = live.backbone(live._inputs(b, live=False)[0], b["task"])
+    tok_live, _ = live.model.backbone(live._inputs(b, live=False)[0], b["task"])
     tok_cache, _ = pooled.lookup(b["index"], b["task"], cfg.observation_delta_indices)
     img_pool, _, txt_pool, _ = pooled.lookup_split(b["index"], b["task"], cfg.observation_delta_indices)
     img_full, _, txt_full, _ = FeatureCache(cache).lookup_split(

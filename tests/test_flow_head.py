@@ -104,8 +104,8 @@ def test_flow_policy_trains_and_offers_lerobot_rtc():
     batch["action"] = torch.randn(4, 16, 17)
     loss, info = policy(batch)
     loss.backward()
-    grads = [p.grad for p in policy.head.parameters() if p.requires_grad]
+    grads = [p.grad for p in policy.model.head.parameters() if p.requires_grad]
     assert torch.isfinite(loss) and all(g is not None for g in grads)
     policy.config.rtc_config = RTCConfig(execution_horizon=8)
     policy.init_rtc_processor()  # what lerobot-rollout --inference.type=rtc does
-    assert policy.head.rtc_processor is policy.rtc_processor is not None
+    assert policy.model.head.rtc_processor is policy.rtc_processor is not None

@@ -95,17 +95,45 @@ def test_robot_side_imports_without_torch_lerobot_or_transformers():
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
-def test_registrations_follow_a_later_lerobot_import():
-    code = (
-        "import lerobot_policy_neon.g1.safety\n"  # first, with no LeRobot loaded
-        "from lerobot.envs.configs import EnvConfig\n"
-        "from lerobot.robots.config import RobotConfig\n"
-        "from lerobot.configs.policies import PreTrainedConfig\n"
-        "print(PreTrainedConfig.get_choice_class('neon').__name__, EnvConfig.get_choice_class('neon_g1').__name__,"
-        " RobotConfig.get_choice_class('neon_g1_sim').__name__, RobotConfig.get_choice_class('neon_g1').__name__)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["NeonConfig", "NeonG1EnvConfig", "NeonG1SimConfig", "NeonG1Config"]
+FIRST_IMPORTS = [
+    "g1.safety",  # light: LeRobot comes later
+    "configuration_neon",  # each of these imports LeRobot itself, mid-way through its own import
+    "processor_eef",
+    "modeling_neon",
+    "sim.env_config",
+]
+CHECK_REGISTRY = (
+    "from lerobot.envs.configs import EnvConfig\n"
+    "from lerobot.robots.config import RobotConfig\n"
+    "from lerobot.configs.policies import PreTrainedConfig\n"
+    "from lerobot.processor import ProcessorStepRegistry\n"
+    "steps = ProcessorStepRegistry.list()\n"
+    "print(PreTrainedConfig.get_choice_class('neon').__name__, EnvConfig.get_choice_class('neon_g1').__name__,"
+    " RobotConfig.get_choice_class('neon_g1_sim').__name__, RobotConfig.get_choice_class('neon_g1').__name__,"
+    " 'neon_task_processor' in steps, 'neon_relative_eef_actions' in steps)"
+)
+
+
+def test_every_registration_holds_whichever_module_is_imported_first():
+    procs = {
+        m: subprocess.Popen(
+            [sys.executable, "-c", f"import lerobot_policy_neon.{m}\n{CHECK_REGISTRY}"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for m in FIRST_IMPORTS
+    }
+    for m, proc in procs.items():
+        out, err = proc.communicate(timeout=300)
+        assert out.split() == [
+            "NeonConfig",
+            "NeonG1EnvConfig",
+            "NeonG1SimConfig",
+            "NeonG1Config",
+            "True",
+            "True",
+        ], f"importing lerobot_policy_neon.{m} first: {out}{err[-2000:]}"
 
 
 def test_serve_refuses_an_open_bind_before_loading_anything():

@@ -26,13 +26,13 @@ def test_backbone_keeps_words_apart_from_the_image_and_one_token_when_pooled():
     policy = NeonPolicy(tiny_config())
     frames = torch.rand(2, 1, 1, 3, 64, 64)
     words = ["touch the red block", "touch the blue block"]
-    img, img_mask, txt, txt_mask = policy.backbone.split(frames, words)
-    img2, *_ = policy.backbone.split(frames, ["x", "y"])
+    img, img_mask, txt, txt_mask = policy.model.backbone.split(frames, words)
+    img2, *_ = policy.model.backbone.split(frames, ["x", "y"])
     torch.testing.assert_close(img, img2)  # the image tokens do not depend on the words
-    lengths = [len(policy.backbone.text.tokenizer(w)["input_ids"]) for w in words]
+    lengths = [len(policy.model.backbone.text.tokenizer(w)["input_ids"]) for w in words]
     assert txt_mask.sum(1).tolist() == lengths and txt.shape[1] == max(lengths) and img_mask.all()
     pooled = NeonPolicy(tiny_config(text_tokens=False))
-    _, _, txt1, _ = pooled.backbone.split(frames, ["touch the red block", "tap"])
+    _, _, txt1, _ = pooled.model.backbone.split(frames, ["touch the red block", "tap"])
     assert txt1.shape[1] == 1
 
 

@@ -91,7 +91,7 @@ def test_each_video_backbone_family_trains(toy_dataset, tmp_path, backbone):
     )
     assert "step:2" in proc.stdout + proc.stderr
     policy, pre, post = load_policy(out / "checkpoints" / "last" / "pretrained_model")
-    assert policy.backbone.family == backbone.removeprefix("tiny:")
+    assert policy.model.backbone.family == backbone.removeprefix("tiny:")
     obs = {
         "observation.images.ego_view": torch.rand(3, 64, 64),
         "observation.state": torch.zeros(17),

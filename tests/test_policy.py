@@ -71,7 +71,7 @@ def test_action_names_from_dataset_must_match_control_mode():
 
 def test_trainable_parameters_exclude_frozen_backbone(policy):
     trainable = {id(p) for p in policy.get_optim_params()}
-    assert all(id(p) not in trainable for p in policy.backbone.parameters())
+    assert all(id(p) not in trainable for p in policy.model.backbone.parameters())
     assert trainable and policy.trainable_parameters() == sum(p.numel() for p in policy.get_optim_params())
 
 
@@ -121,10 +121,10 @@ def test_save_load_gives_identical_actions(tmp_path, policy):
     after = post2(loaded.predict_action_chunk(pre2(dict(obs))))
     assert torch.equal(before, after)
     with safe_open(tmp_path / "model.safetensors", "pt") as f:  # a random twin has no source: it is saved
-        assert any(k.startswith("backbone.") for k in f.keys())
+        assert any(k.startswith("model.backbone.") for k in f.keys())
     # its tokenizer was built in code: saved into the checkpoint and reloaded from there
     assert (tmp_path / "backbone_processor" / "tokenizer.json").is_file()
-    assert loaded.backbone.text.tokenizer.name_or_path == str(tmp_path / "backbone_processor")
+    assert loaded.model.backbone.text.tokenizer.name_or_path == str(tmp_path / "backbone_processor")
 
 
 @pytest.mark.skipif(
@@ -145,7 +145,7 @@ def test_pretrained_backbone_is_referenced_not_saved(tmp_path):
     _, loaded, _ = _save_and_reload(policy, tmp_path, stats())
     with safe_open(tmp_path / "model.safetensors", "pt") as f:
         keys = list(f.keys())
-    assert keys and not any(k.startswith("backbone.") for k in keys)
+    assert keys and not any(k.startswith("model.backbone.") for k in keys)
     size_mb = (tmp_path / "model.safetensors").stat().st_size / 2**20
     assert size_mb < 4 * policy.trainable_parameters() / 2**20 + 1
     batch = live_batch(b=1)
@@ -156,7 +156,7 @@ def test_corrupt_checkpoint_is_refused(tmp_path, policy):
     from safetensors.torch import save_file
 
     policy.save_pretrained(tmp_path)
-    save_file({"head.out.bias": torch.zeros(17)}, tmp_path / "model.safetensors")
+    save_file({"model.head.out.bias": torch.zeros(17)}, tmp_path / "model.safetensors")
     with pytest.raises(RuntimeError, match="missing"):
         NeonPolicy.from_pretrained(tmp_path)
 

@@ -2,11 +2,14 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 from helpers import run_cli, tiny_train_args
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from lerobot_policy_neon.data.checks import check_dataset
+from lerobot_policy_neon.sim.env import NeonG1Env
 from lerobot_policy_neon.sim.record import record_expert
 
 pytestmark = pytest.mark.slow
@@ -72,6 +75,8 @@ def test_lerobot_record_with_sim_robot_and_expert_teleop_trains(tmp_path):
             "--dataset.single_task=push the block into the white circle",
             "--dataset.episode_time_s=3",
             "--dataset.reset_time_s=0",
+            "--robot.episode_time_s=3",
+            "--robot.reset_time_s=0",
             "--dataset.fps=10",
             "--dataset.push_to_hub=false",
             "--display_data=false",
@@ -79,6 +84,14 @@ def test_lerobot_record_with_sim_robot_and_expert_teleop_trains(tmp_path):
     )
     ds = LeRobotDataset("neon/rec_push", root=root, video_backend="pyav")
     assert ds.num_episodes == 2 and ds.num_frames >= 40
+    # one trial per episode: each starts on its own fresh scene, nothing resets inside one
+    env = NeonG1Env(task="push", image_size=64)
+    for ep in (0, 1):
+        first = ds[int(ds.meta.episodes["dataset_from_index"][ep])]["observation.state"].numpy()
+        np.testing.assert_allclose(first, env.reset(seed=ep)[0]["agent_pos"], atol=1e-5)
+    report = check_dataset(root, decode_videos=False, progress=False)
+    assert report["checks_run"]["state_jump"] == 2
+    assert not [f for f in report["findings"] if f["check"] == "state_jump"]
     assert ds.meta.features["action"]["names"][3] == "kLeftElbow.q"
     actions = torch.stack([ds[i]["action"] for i in range(0, ds.num_frames, 5)])
     assert actions[:, :14].std(0).max() > 0.01  # the expert moved the arms

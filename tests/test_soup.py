@@ -140,6 +140,19 @@ def test_soup_maps_by_name_masks_the_rest_and_resamples(soup, sim_reach_small, g
     np.testing.assert_allclose(got[:, valid[1]], -src_act[act_idx, cols.index("left_arm.3")], rtol=1e-6)
 
 
+def test_soup_stats_are_over_valid_values_only(soup):
+    rows = _rows(soup)
+    mask = np.stack(rows["action_mask"].to_numpy()) > 0.5
+    action = np.stack(rows["action"].to_numpy()).astype(np.float64)
+    stats = json.loads((soup / "meta" / "stats.json").read_text())["action"]
+    wrist = G1.index("kLeftWristPitch.q")  # valid in the sim episodes only
+    assert not mask[:, wrist].all()
+    valid = action[mask[:, wrist], wrist]
+    assert stats["mean"][wrist] == pytest.approx(valid.mean(), abs=1e-6)
+    assert stats["q01"][wrist] == pytest.approx(np.quantile(valid, 0.01), abs=1e-6)
+    assert stats["mean"][wrist] != pytest.approx(action[:, wrist].mean(), abs=1e-3)  # what it was
+
+
 def test_masked_columns_do_not_enter_the_loss():
     sq = torch.rand(2, 4, 3)
     mask = torch.tensor([[1.0, 0.0, 1.0], [1.0, 1.0, 1.0]])

@@ -13,10 +13,15 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from tqdm import tqdm
 
+from ..g1.embodiment import JOINT_BY_KEY
+from ..g1.safety import SafetyConfig
 from .layout import DatasetLayout, decode_span
 
 TIME_TOL_S = 1e-3
 MAX_LEAD = 8  # steps searched for the action -> state lead
+# A joint whose state moves faster than this between frames jumped (e.g. a scene reset inside an
+# episode): twice the speed Neon's safety layer lets a command move, capped by the URDF limit.
+JUMP_SPEED_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -46,17 +51,24 @@ def _stack(col) -> np.ndarray:
 
 
 class DatasetChecker:
-    def __init__(self, root, decode_videos: bool = True, progress: bool = True):
+    def __init__(
+        self, root, decode_videos: bool = True, progress: bool = True, action_horizon: int | None = None
+    ):
         self.ds = DatasetLayout(root)
         self.decode_videos = decode_videos
         self.progress = progress
+        self.action_horizon = action_horizon
         self.findings: list[Finding] = []
         self.checked: Counter = Counter()
+        self.skipped: Counter = Counter()  # (check, why) -> episodes
         self.leads: dict[int, int] = {}
         self.declared_absolute: bool | None = None  # modality.json's action `absolute` flag, when uniform
 
     def add(self, severity, check, episode, key, message) -> None:
         self.findings.append(Finding(severity, check, episode, key, message))
+
+    def skip(self, check: str, why: str) -> None:
+        self.skipped[(check, why)] += 1
 
     # ------------------------------------------------------------------ dataset-level
     def check_modality(self) -> None:
@@ -130,6 +142,20 @@ class DatasetChecker:
         self._check_timestamps(ep, rows)
         self._check_videos(ep, n)
         self._check_actions(ep, rows, conventions)
+        self._check_state_jumps(ep, rows)
+        if self.action_horizon is not None:
+            self.checked["horizon"] += 1
+            if n < self.action_horizon:
+                self.add(
+                    "warning",
+                    "horizon",
+                    ep,
+                    "length",
+                    f"{n} frames, shorter than the action horizon {self.action_horizon}: GR00T finds no "
+                    f"valid timestep in it",
+                )
+        if self.ds.version == "v2":
+            self.groot.add_episode(rows)
 
     def _check_columns(self, ep, rows) -> None:
         self.checked["widths"] += 1
@@ -253,13 +279,44 @@ class DatasetChecker:
                     f"decodes to {count} frames, expected {n} (the episode's rows)",
                 )
 
+    def _check_state_jumps(self, ep, rows) -> None:
+        if "observation.state" not in rows.columns or len(rows) < 2:
+            self.skip("state_jump", "no observation.state, or fewer than 2 frames")
+            return
+        names = _names(self.ds.features["observation.state"]) or []
+        joints = [(i, n) for i, n in enumerate(names) if n in JOINT_BY_KEY]
+        if not joints:
+            self.skip("state_jump", "observation.state names no G1 joint (e.g. 'kLeftElbow.q')")
+            return
+        state = _stack(rows["observation.state"])
+        if state.shape[1] != len(names):
+            return  # a width error is already reported
+        self.checked["state_jump"] += 1
+        cap = SafetyConfig().max_joint_speed
+        limit = np.array([JUMP_SPEED_FACTOR * min(cap, JOINT_BY_KEY[n].velocity) for _, n in joints])
+        speed = np.abs(np.diff(state[:, [i for i, _ in joints]], axis=0)) * self.ds.fps
+        over = np.argwhere(speed > limit)
+        if len(over):
+            t, j = over[0]
+            self.add(
+                "error",
+                "state_jump",
+                ep,
+                joints[j][1],
+                f"moves {speed[t, j] / self.ds.fps:.3f} rad between frames {t} and {t + 1} "
+                f"({speed[t, j]:.1f} rad/s, over {limit[j]:.1f}): a reset or a cut inside the episode? "
+                f"{len({int(r) for r, _ in over})} such frames",
+            )
+
     def _check_actions(self, ep, rows, conventions) -> None:
         if "action" not in rows.columns or "observation.state" not in rows.columns or len(rows) < 3:
+            self.skip("action_offset", "no action/state column, or fewer than 3 frames")
             return
         s_names = _names(self.ds.features["observation.state"]) or []
         a_names = _names(self.ds.features["action"]) or []
         shared = [(s_names.index(n), a_names.index(n)) for n in a_names if n in s_names]
         if not shared:
+            self.skip("action_offset", "state and action share no dimension name")
             return
         s_all, a_all = _stack(rows["observation.state"]), _stack(rows["action"])
         if s_all.shape[1] != len(s_names) or a_all.shape[1] != len(a_names):
@@ -275,7 +332,11 @@ class DatasetChecker:
         # Offset: an absolute action at t is a target the state reaches later, so a_t matches
         # s_{t+k} best for some lead k >= 1; k <= 0 means actions lag the state (shifted data).
         max_lead = min(MAX_LEAD, (len(s) - 2) // 3)
-        if conventions.get(ep, "absolute") != "absolute" or max_lead < 1:
+        if conventions.get(ep, "absolute") != "absolute":
+            self.skip("action_offset", "actions look relative (the lead is defined for absolute targets)")
+            return
+        if max_lead < 1:
+            self.skip("action_offset", "episode shorter than 5 frames (no lead can be measured)")
             return
         self.checked["action_offset"] += 1
         err = {}
@@ -311,13 +372,20 @@ class DatasetChecker:
 
     # ------------------------------------------------------------------ driver
     def run(self) -> list[Finding]:
+        from .checks_groot import GrootLoaderChecks
+
+        self.groot = GrootLoaderChecks(self)
         self.check_modality()
         self.check_episode_index()
+        if self.ds.version == "v2":
+            self.groot.check_meta()
         conventions: dict[int, str] = {}
         eps = self.ds.episode_indices()
         for ep in tqdm(eps, desc=f"checking {self.ds.root.name}", disable=not self.progress, unit="episode"):
             self.check_episode(ep, conventions)
         self.check_conventions(conventions)
+        if self.ds.version == "v2":
+            self.groot.check_quantiles()
         return self.findings
 
     def report(self) -> dict:
@@ -327,6 +395,7 @@ class DatasetChecker:
             "layout": self.ds.version,
             "episodes": len(self.ds.episodes),
             "checks_run": dict(self.checked),
+            "checks_skipped": {f"{check}: {why}": n for (check, why), n in sorted(self.skipped.items())},
             "action_lead_steps": {
                 "median": float(np.median(list(self.leads.values()))),
                 "per_episode": self.leads,
@@ -339,8 +408,10 @@ class DatasetChecker:
         }
 
 
-def check_dataset(root, decode_videos: bool = True, progress: bool = True) -> dict:
-    checker = DatasetChecker(root, decode_videos, progress)
+def check_dataset(
+    root, decode_videos: bool = True, progress: bool = True, action_horizon: int | None = None
+) -> dict:
+    checker = DatasetChecker(root, decode_videos, progress, action_horizon)
     checker.run()
     return checker.report()
 
@@ -348,6 +419,8 @@ def check_dataset(root, decode_videos: bool = True, progress: bool = True) -> di
 def print_report(report: dict) -> None:
     for f in report["findings"]:
         print(Finding(**f))
+    for why, n in report.get("checks_skipped", {}).items():
+        print(f"SKIPPED [{why}] ({n} episode{'s' if n != 1 else ''})")
     checks = ", ".join(f"{k} x{v}" for k, v in report["checks_run"].items())
     verdict = "FAILED" if report["errors"] else "passed"
     print(

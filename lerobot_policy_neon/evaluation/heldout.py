@@ -93,7 +93,7 @@ def decoder_latency_ms(trained: Trained, runs: int = 30) -> float:
     times = []
     for _ in range(runs):
         t = time.perf_counter()
-        policy.head.sample(memory, mask, cond)
+        policy.model.head.sample(memory, mask, cond)
         times.append(time.perf_counter() - t)
     return 1e3 * statistics.median(times)
 

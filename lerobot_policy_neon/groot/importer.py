@@ -136,6 +136,7 @@ def import_groot(src: str | Path, out: str | Path, progress: bool = True) -> dic
         total_videos=len(eps) * len(kept_videos),
         total_chunks=max(eps) // chunks + 1,
         fps=ds.fps,
+        splits={"train": f"0:{len(eps)}"},  # the episodes present (GR00T's sample says 0:100 for 5)
     )
     (stage / "meta" / "info.json").write_text(json.dumps(info, indent=4))
     for name in ("tasks.jsonl", "episodes.jsonl"):

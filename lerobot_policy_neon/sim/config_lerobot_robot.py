@@ -15,7 +15,9 @@ from ..g1.safety import SafetyConfig
 @dataclass
 class NeonG1SimConfig(RobotConfig):
     """The G1 in Neon's MuJoCo sim, with LeRobot unitree_g1 feature names (`<joint>.q`). Its safety
-    layer ticks at the sim's `fps` (`safety.fps` is set from it)."""
+    layer ticks at the sim's `fps` (`safety.fps` is set from it). One task trial per LeRobot episode:
+    give `episode_time_s` and `reset_time_s` the values of `--dataset.episode_time_s` and
+    `--dataset.reset_time_s` (the defaults are LeRobot's), see sim/lerobot_robot.py."""
 
     id: str | None = "neon_g1_sim"
     task: str = "push"
@@ -23,6 +25,8 @@ class NeonG1SimConfig(RobotConfig):
     fps: int = 10
     image_size: int = 128
     seed: int = 0
+    episode_time_s: float = 60.0
+    reset_time_s: float = 60.0
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self):

@@ -2,13 +2,19 @@
 
 `lerobot-record --robot.type=neon_g1_sim --teleop.type=neon_g1_expert ...` records a LeRobot v3
 dataset with the same keys as LeRobot's real `unitree_g1` robot (`kLeftElbow.q`, ...; cameras by
-name). The sim episode restarts with a new random scene after success or its step limit, so one
-recorded episode of `--dataset.episode_time_s` covers about one task episode. Actions pass the
-safety layer (`g1/safety.py`) as on the real `neon_g1`; its watchdog steps the sim (holding, then
-damping) when no action arrives in time.
+name), one task trial per LeRobot episode. LeRobot tells a robot nothing of its episodes, so the
+sim robot keeps LeRobot's own clock: a trial starts with a new scene on the first observation of an
+episode; after success (or the task's step limit) the robot holds its pose until the episode ends;
+nothing resets inside an episode, and the next scene is set up once `episode_time_s` +
+`reset_time_s` (the values given to `--dataset.*`, repeated as `--robot.*`) have passed since the
+trial began, i.e. on the next episode's first observation. Actions pass the safety layer
+(`g1/safety.py`) as on the real `neon_g1`; its watchdog steps the sim (holding, then damping) when no
+action arrives in time.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from lerobot.robots.robot import Robot
@@ -32,6 +38,7 @@ class NeonG1Sim(Robot):
         self.names = action_names(config.control_mode)
         self.env = None
         self._episode = 0
+        self._trial_t0: float | None = None  # wall time of the current trial's first observation
         self.actuator = SafeActuator(self.names, config.safety, self._step, tilt=lambda: self.env.tilt())
 
     @property
@@ -68,6 +75,7 @@ class NeonG1Sim(Robot):
         )
         _SIMS[self.id] = self
         self.new_episode()
+        self._trial_t0 = None  # the trial's clock starts with LeRobot's first observation
 
     def new_episode(self) -> None:
         with self.actuator.lock:
@@ -93,8 +101,12 @@ class NeonG1Sim(Robot):
         pass
 
     def get_observation(self) -> dict:
-        if self._done:
-            self.new_episode()
+        now = time.monotonic()
+        if self._trial_t0 is None:
+            self._trial_t0 = now
+        elif now - self._trial_t0 >= self.config.episode_time_s + self.config.reset_time_s:
+            self.new_episode()  # LeRobot's episode and reset phase are over: this call opens the next
+            self._trial_t0 = now
         with self.actuator.lock:  # rendered here, on the caller's thread (it owns the GL context)
             self._obs = self.env.observation()
             obs = {n: float(v) for n, v in zip(self.names, self._obs["agent_pos"], strict=True)}
@@ -102,14 +114,15 @@ class NeonG1Sim(Robot):
         return obs
 
     def send_action(self, action: dict) -> dict:
-        """The command actually executed (after the safety layer), by name."""
-        vec = self.actuator.submit(action)
+        """The command actually executed (after the safety layer), by name. Once the trial is over
+        the robot holds: the action is ignored until the next episode's scene."""
+        vec = self.actuator.submit(self.actuator.layer.last.copy() if self._done else action)
         return {n: float(v) for n, v in zip(self.names, vec, strict=True)}
 
     def _step(self, cmd: np.ndarray) -> None:
         terminated, _ = self.env.advance(cmd.astype(np.float32))
         self._steps += 1
-        self._done = terminated or self._steps >= self.env.task_obj.max_steps
+        self._done = self._done or terminated or self._steps >= self.env.task_obj.max_steps
 
     def disconnect(self) -> None:
         self.actuator.close()
@@ -175,8 +188,6 @@ class NeonG1Expert(Teleoperator):
         sim = self._sim()
         if self.expert is None:
             self._attach(sim)
-        if sim._done:
-            sim.new_episode()
         vec = self.expert.act(sim.env.data, sim.env.task_obj)
         return {n: float(v) for n, v in zip(sim.names, vec, strict=True)}
 

@@ -4,8 +4,10 @@ Streams one source episode at a time (its rows and decoded frames only), resampl
 fps (observation k = the source frame nearest k/fps; its action = the source action at the end of
 that output step), maps state and action columns by name onto the G1 layout with a per-frame
 `action_mask` (1 = valid, 0 = no counterpart in that source), renames and resizes the camera, and
-writes with LeRobot's own `LeRobotDataset` writer. The result is written to `<out>.partial` and
-renamed when complete; sources are only read.
+writes with LeRobot's own `LeRobotDataset` writer. The state and action statistics in
+`meta/stats.json` (what training normalises with) are then recomputed over the valid values only:
+the stand-pose values written into masked columns would otherwise pull every mean and quantile
+toward them. The result is written to `<out>.partial` and renamed when complete; sources are only read.
 """
 
 from __future__ import annotations
@@ -23,6 +25,29 @@ from ..sim.dataset_features import dataset_features
 from .recipe import Recipe, RecipeError, Source
 
 MASK_KEY = "action_mask"
+
+
+def _masked_stats(root: Path) -> None:
+    """Rewrite meta/stats.json's state and action entries over frames whose mask marks them valid
+    (per column; a column valid nowhere keeps LeRobot's figures)."""
+    layout = DatasetLayout(root)
+    rows = [layout.episode_rows(ep) for ep in layout.episode_indices()]
+    mask = np.concatenate([np.stack(r[MASK_KEY].to_numpy()) for r in rows]) > 0.5
+    path = root / "meta" / "stats.json"
+    stats = json.loads(path.read_text())
+    for key in ("observation.state", "action"):
+        values = np.concatenate([np.stack(r[key].to_numpy()) for r in rows]).astype(np.float64)
+        entry = stats[key]
+        for d in range(values.shape[1]):
+            valid = values[mask[:, d], d]
+            if not len(valid):
+                continue
+            figures = {"min": valid.min(), "max": valid.max(), "mean": valid.mean(), "std": valid.std()}
+            figures |= {q: np.quantile(valid, int(q[1:]) / 100) for q in entry if q.startswith("q")}
+            for stat, value in figures.items():
+                if stat in entry:
+                    entry[stat][d] = float(value)
+    path.write_text(json.dumps(stats, indent=4))
 
 
 def _column_plan(src: Source, layout: DatasetLayout, targets: tuple[str, ...]) -> list[tuple | None]:
@@ -149,6 +174,7 @@ def build_soup(recipe: Recipe, out: str | Path, progress: bool = True) -> dict:
             "invalid_columns": [t for t, p in zip(targets, plan, strict=True) if p is None],
         }
     ds.finalize()
+    _masked_stats(partial)
     total = sum(s["frames_written"] for s in report["sources"].values())
     for s in report["sources"].values():
         s["frame_share"] = round(s["frames_written"] / total, 4)

@@ -1,0 +1,167 @@
+"""NeonNetwork: Neon's networks as one module, as LeRobot's ACT keeps its `ACT` beside `ACTPolicy`.
+
+The frozen backbone (built on first use when a feature cache stands in for it), the token
+projection, language fusion (CNN family: the words condition the image tokens), the proprio,
+audio and extra-modality encoders, and the action head. `NeonPolicy` (modeling_neon.py) parses
+LeRobot batches, keeps the frame window and action queue, and handles checkpoints around it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from ..configuration_neon import NeonConfig
+from .audio_encoder import WhisperAudioEncoder
+from .backbones import build_backbone, detect_family, has_pretrained_source
+from .flow import FlowHead
+from .fusion import LanguageFusion
+from .golf import GolfHead
+from .layers import MLPEncoder
+from .modalities import ModalityTokens
+
+SAVED_PROCESSOR_DIR = "backbone_processor"  # a tokenizer/processor built in code, saved with the checkpoint
+
+
+def family(config: NeonConfig) -> str:
+    return config.backbone_family or detect_family(config.backbone, config.backbone_revision)
+
+
+def saved_processor_dir(config: NeonConfig) -> str | None:
+    path = Path(config.pretrained_path) / SAVED_PROCESSOR_DIR if config.pretrained_path else None
+    return str(path) if path is not None and path.is_dir() else None
+
+
+class NeonNetwork(nn.Module):
+    def __init__(self, config: NeonConfig, state_dim: int, cached_hidden: int | None = None):
+        """`cached_hidden`: the width of cached backbone tokens, when a feature cache stands in for a
+        backbone rebuildable from its public source (it is then built only when live frames arrive)."""
+        super().__init__()
+        self.config = config
+        if cached_hidden is None:
+            self.backbone = build_backbone(config, saved_processor_dir(config))
+            hidden = self.backbone.hidden_size
+        else:
+            hidden = cached_hidden
+        d = config.hidden_dim
+        self.token_proj = nn.Sequential(nn.Linear(hidden, d), nn.RMSNorm(d))
+        # families with their own instruction encoder: image tokens are conditioned on the words here
+        self.separates_text = family(config) == "torchvision"
+        if self.separates_text:
+            self.fusion = LanguageFusion(config.language_fusion, d, config.n_heads)
+        self.proprio = MLPEncoder(state_dim, d)
+        self.native_audio = config.use_audio and family(config) == "qwen2_5_omni"
+        if config.use_audio and not self.native_audio:
+            self.audio_encoder = WhisperAudioEncoder(
+                config.audio_encoder, config.audio_output, config.audio_tokens
+            )
+            self.audio_proj = nn.Sequential(nn.Linear(self.audio_encoder.hidden_size, d), nn.RMSNorm(d))
+            # stands in for the audio tokens when a request carries no audio: fusion width never changes
+            self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
+        self.modalities = ModalityTokens(config, d)
+        self.head = build_head(config)
+
+    @property
+    def device(self) -> torch.device:
+        return self.token_proj[0].weight.device
+
+    def from_backbone_parts(
+        self, parts: tuple[Tensor, ...], state: Tensor, audio: Tensor | None, batch: dict
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """Backbone (or cached) tokens -> the head's memory, mask and conditioning."""
+        memory, mask, words = self.fuse(*(p.to(self.device) for p in parts))
+        memory, mask = self.add_audio(memory, mask, audio)
+        memory, mask = self.add_modalities(memory, mask, batch)
+        return memory, mask, self.cond(state, words)
+
+    def from_frames(
+        self, frames: Tensor, state: Tensor, text: list[str], audio: Tensor | None, batch: dict
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """(B, T, V, C, H, W) frames and the instructions through the backbone, then as above."""
+        if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
+            self.backbone = build_backbone(self.config, saved_processor_dir(self.config))
+            self.backbone.to(self.device)
+        if self.separates_text:
+            parts = self.backbone.split(frames, text)
+        else:
+            parts = self.backbone(frames, text, audio if self.native_audio else None)
+        return self.from_backbone_parts(parts, state, audio, batch)
+
+    def sample(self, memory: Tensor, mask: Tensor, cond: Tensor, **kwargs) -> Tensor:
+        seed = self.config.noise_seed
+        if seed is not None and kwargs.get("noise") is None:
+            kwargs["generator"] = torch.Generator(memory.device).manual_seed(seed)
+        return self.head.sample(memory, mask, cond, **kwargs)
+
+    def cond(self, state: Tensor, words: Tensor | None) -> Tensor:
+        """The head's conditioning: the proprio token, plus what the words ask for (fusion 'query')."""
+        cond = self.proprio(state)
+        return cond if words is None else cond + words
+
+    def fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
+        """Backbone output -> decoder memory, mask and the words' addition to the conditioning:
+        (tokens, mask) projected; or (image tokens, mask, word tokens, mask) projected, fused
+        (model/fusion.py), then side by side."""
+        if len(parts) == 2:
+            return self.token_proj(parts[0].float()), parts[1], None
+        img, img_mask, txt, txt_mask = parts
+        img, txt = self.token_proj(img.float()), self.token_proj(txt.float())
+        img, words = self.fusion(img, txt, txt_mask)
+        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1), words
+
+    def add_modalities(self, memory: Tensor, mask: Tensor, batch: dict) -> tuple[Tensor, Tensor]:
+        """Append one token per enabled extra modality (its encoding or its absent embedding)."""
+        if not len(self.modalities):
+            return memory, mask
+        extra = self.modalities(batch, memory.shape[0], memory.device).to(memory.dtype)
+        return torch.cat([memory, extra], dim=1), torch.cat([mask, mask.new_ones(extra.shape[:2])], dim=1)
+
+    def add_audio(self, memory: Tensor, mask: Tensor, audio: Tensor | None) -> tuple[Tensor, Tensor]:
+        """Append the Whisper audio tokens (or the learned 'absent' tokens) to the backbone tokens."""
+        if "audio_encoder" not in self._modules:
+            return memory, mask
+        b = memory.shape[0]
+        if audio is None:
+            extra = self.audio_absent[None].expand(b, -1, -1)
+        else:
+            extra = self.audio_proj(self.audio_encoder(audio).to(memory.device))
+        keep = mask.new_ones(b, extra.shape[1])
+        return torch.cat([memory, extra], dim=1), torch.cat([mask, keep], dim=1)
+
+    def frozen_pretrained_prefixes(self) -> tuple[str, ...]:
+        """State-dict prefixes (within this module) rebuilt from a public source at load time."""
+        prefixes = ("backbone.",) if has_pretrained_source(self.config) else ()
+        audio = self._modules.get("audio_encoder")
+        if audio is not None and audio.pretrained_source:
+            prefixes += ("audio_encoder.",)
+        return prefixes
+
+
+def build_head(config: NeonConfig) -> nn.Module:
+    d = config.hidden_dim
+    if config.head_type == "flow":
+        return FlowHead(
+            d,
+            config.chunk_size,
+            config.action_dim,
+            n_layers=config.flow_layers,
+            n_heads=config.n_heads,
+            mlp_ratio=config.mlp_ratio,
+            dropout=config.dropout,
+            num_steps=config.flow_steps,
+            time_beta=tuple(config.flow_time_beta),
+        )
+    return GolfHead(
+        d,
+        config.chunk_size,
+        config.action_dim,
+        conditioning=config.conditioning,
+        n_blocks=config.n_blocks,
+        mlp_ratio=config.mlp_ratio,
+        n_heads=config.n_heads,
+        n_xattn_layers=config.n_xattn_layers,
+        cap=config.softcap,
+        dropout=config.dropout,
+    )
