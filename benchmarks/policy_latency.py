@@ -1,10 +1,14 @@
-"""Trainable parameters, checkpoint size, decoder-only and full predict_action_chunk latency.
+"""Trainable parameters, checkpoint size, decoder-only and full predict_action_chunk latency,
+with and without streaming encoding.
 
     python benchmarks/policy_latency.py [--runs 20] [--image-size 224]
 
 Presets: the CPU preset (frozen MobileNetV2 + MiniLM, needs their weights in TORCH_HOME /
 HF_HUB_CACHE) and the tiny Qwen2.5-VL twin. Medians over runs, batch 1 and 8, one camera x 4 frames.
-The last line is one JSON object with the headline figures.
+"full window": the old path, every call encodes the whole 4-frame window (a window batch);
+"streamed": a live call with one new frame, the window's other three reuse their features (the CNN
+family; the video language models re-encode the clip, see model/network.py). The golf decoder's
+FLOPs are counted by torch's FlopCounterMode. The last line is one JSON object with the headline figures.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from pathlib import Path
 
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
+from torch.utils.flop_counter import FlopCounterMode
 
 from lerobot_policy_neon.configuration_neon import NeonConfig
 from lerobot_policy_neon.modeling_neon import NeonPolicy
@@ -73,7 +78,25 @@ def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
             row[f"predict_chunk_ms_b{b}"] = round(
                 median_ms(lambda bt=batch: policy.predict_action_chunk(bt), max(3, runs // 4)), 2
             )
+            if b == 1:
+                with FlopCounterMode(display=False) as flops:
+                    policy.model.head.sample(memory, mask, cond)
+                row["decoder_gflop"] = round(flops.get_total_flops() / 1e9, 3)
+                row["streamed_chunk_ms_b1"] = _streamed_ms(policy, batch, image_size, runs)
     return row
+
+
+def _streamed_ms(policy, batch: dict, image_size: int, runs: int) -> float | None:
+    """A live call per new frame once the window is full; None where the family does not stream."""
+    if not policy.model.streams_frames:
+        return None
+    frames = iter([torch.rand(1, 3, image_size, image_size) for _ in range(runs + 8)])
+    live = {"observation.state": batch["observation.state"], "task": batch["task"]}
+    policy.reset()
+    with torch.no_grad():
+        for _ in range(3):  # fill the window
+            policy.predict_action_chunk({**live, CAM: next(frames)})
+        return round(median_ms(lambda: policy.predict_action_chunk({**live, CAM: next(frames)}), runs), 2)
 
 
 def main() -> None:
@@ -91,9 +114,11 @@ def main() -> None:
         "preset",
         "trainable_params",
         "checkpoint_MB",
+        "decoder_gflop",
         "decoder_ms_b1",
         "decoder_ms_b8",
         "predict_chunk_ms_b1",
+        "streamed_chunk_ms_b1",
         "predict_chunk_ms_b8",
     ]
     print(" | ".join(cols))
@@ -109,6 +134,11 @@ def main() -> None:
                 "cpu_decoder_ms_p50_b8": cpu["decoder_ms_b8"],
                 "cpu_predict_chunk_ms_p50_b1": cpu["predict_chunk_ms_b1"],
                 "cpu_predict_chunk_ms_p50_b8": cpu["predict_chunk_ms_b8"],
+                "chunk_ms_p50": cpu["streamed_chunk_ms_b1"],
+                "chunk_ms_p50_full_window": cpu["predict_chunk_ms_b1"],
+                "streaming_speedup": round(cpu["predict_chunk_ms_b1"] / cpu["streamed_chunk_ms_b1"], 2),
+                "golf_decoder_ms_p50": cpu["decoder_ms_b1"],
+                "golf_decoder_gflop": cpu["decoder_gflop"],
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b8": tiny["predict_chunk_ms_b8"],
                 "image_size": args.image_size,

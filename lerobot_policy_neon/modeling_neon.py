@@ -20,7 +20,7 @@ from .configuration_neon import NeonConfig
 from .feature_keys import OBS_AUDIO
 from .model.backbones import has_pretrained_source
 from .model.backbones.base import resize_frames
-from .model.frame_window import FrameWindow
+from .model.frame_window import EncodedFrameWindow, FrameWindow
 from .model.network import SAVED_PROCESSOR_DIR, NeonNetwork, family
 
 TASK = "task"
@@ -66,7 +66,8 @@ class NeonPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         self._action_queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
-        self._frames = FrameWindow(self.config.n_obs_frames, self.config.frame_stride)
+        window = EncodedFrameWindow if self.model.streams_frames else FrameWindow
+        self._frames = window(self.config.n_obs_frames, self.config.frame_stride)
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         memory, mask, cond = self.decoder_inputs(batch)
@@ -137,11 +138,15 @@ class NeonPolicy(PreTrainedPolicy):
         return self.model.from_backbone_parts(parts, state, self._audio(batch), batch)
 
     def _from_frames(self, frames, state, text, batch) -> tuple[Tensor, Tensor, Tensor]:
+        """`frames` None: the live window's frames, each encoded once (streaming)."""
         audio = self._audio(batch)
         if self.config.use_audio and audio is None and "audio" in self.config.required_modalities:
             raise KeyError(
                 f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
             )
+        if frames is None:
+            features = self._frames.features(self.model.encode_frames)
+            return self.model.from_frame_features(features, state, text, audio, batch)
         return self.model.from_frames(frames, state, text, audio, batch)
 
     # ----------------------------------------------------------------- inputs
@@ -158,7 +163,10 @@ class NeonPolicy(PreTrainedPolicy):
         state, text = self._state_and_text(batch)
         frames = [resize_frames(batch[k], cfg.image_size) for k in cfg.cameras]
         if live:
-            frames = self._frames.push(torch.stack(frames, dim=1))  # (B, V, C, H, W) -> (B, T, V, C, H, W)
+            self._frames.append(torch.stack(frames, dim=1))  # (B, V, C, H, W)
+            if self.model.streams_frames:
+                return None, state, text  # the window keeps the frames and, once encoded, their features
+            frames = torch.stack(self._frames.picked(), dim=1)  # (B, T, V, C, H, W)
         else:
             frames = torch.stack([f if f.ndim == 5 else f[:, None] for f in frames], dim=2)
         return frames, state, text

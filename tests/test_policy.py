@@ -152,6 +152,20 @@ def test_pretrained_backbone_is_referenced_not_saved(tmp_path):
     assert torch.equal(policy.predict_action_chunk(batch), loaded.predict_action_chunk(batch))
 
 
+def test_a_checkpoint_saved_before_neon_network_still_loads(tmp_path, policy):
+    """0.2 checkpoints have the networks' keys at the top level ("head.*"), not under "model."."""
+    from safetensors.torch import load_file, save_file
+
+    policy.save_pretrained(tmp_path)
+    state = load_file(tmp_path / "model.safetensors")
+    save_file({k.removeprefix("model."): v for k, v in state.items()}, tmp_path / "model.safetensors")
+    loaded = NeonPolicy.from_pretrained(tmp_path).eval()
+    batch = live_batch(b=1)
+    policy.reset()
+    loaded.reset()
+    assert torch.equal(policy.predict_action_chunk(dict(batch)), loaded.predict_action_chunk(dict(batch)))
+
+
 def test_corrupt_checkpoint_is_refused(tmp_path, policy):
     from safetensors.torch import save_file
 

@@ -62,10 +62,48 @@ class NeonNetwork(nn.Module):
             self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
         self.modalities = ModalityTokens(config, d)
         self.head = build_head(config)
+        self._text_cache: dict[tuple[str, ...], tuple[Tensor, Tensor]] = {}
 
     @property
     def device(self) -> torch.device:
         return self.token_proj[0].weight.device
+
+    @property
+    def streams_frames(self) -> bool:
+        """True when live frames can be encoded one at a time and their features kept (the CNN
+        family encodes each frame on its own). The video language models see the window as one
+        clip, whose tokens mix frames (temporal patches of 2 frames in Qwen2.5-VL, attention over
+        all of them), so there a new frame changes every token: they re-encode the window."""
+        return self.separates_text
+
+    def _ensure_backbone(self) -> None:
+        if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
+            self.backbone = build_backbone(self.config, saved_processor_dir(self.config))
+            self.backbone.to(self.device)
+
+    @torch.no_grad()
+    def encode_frames(self, frames: Tensor) -> Tensor:
+        """(B, V, C, H, W) frames -> (B, V, n, C_img) per-frame features (streaming families)."""
+        self._ensure_backbone()
+        return self.backbone.encode_frames(frames)
+
+    @torch.no_grad()
+    def _text_states(self, text: list[str]) -> tuple[Tensor, Tensor]:
+        key = tuple(text)
+        cached = self._text_cache.get(key)
+        if cached is None:
+            if len(self._text_cache) >= 64:
+                self._text_cache.clear()
+            cached = self._text_cache[key] = self.backbone.embed_text(text)
+        return cached
+
+    def from_frame_features(
+        self, features: Tensor, state: Tensor, text: list[str], audio: Tensor | None, batch: dict
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """(B, T, V, n, C_img) kept per-frame features -> the head's memory, mask and conditioning,
+        exactly as `from_frames` computes them from the same frames."""
+        parts = self.backbone.assemble(features, *self._text_states(text))
+        return self.from_backbone_parts(parts, state, audio, batch)
 
     def from_backbone_parts(
         self, parts: tuple[Tensor, ...], state: Tensor, audio: Tensor | None, batch: dict
@@ -80,9 +118,7 @@ class NeonNetwork(nn.Module):
         self, frames: Tensor, state: Tensor, text: list[str], audio: Tensor | None, batch: dict
     ) -> tuple[Tensor, Tensor, Tensor]:
         """(B, T, V, C, H, W) frames and the instructions through the backbone, then as above."""
-        if "backbone" not in self._modules:  # trained from a cache: build the backbone for live frames
-            self.backbone = build_backbone(self.config, saved_processor_dir(self.config))
-            self.backbone.to(self.device)
+        self._ensure_backbone()
         if self.separates_text:
             parts = self.backbone.split(frames, text)
         else:
