@@ -50,7 +50,7 @@ def run_cli(
 
 
 def tiny_train_args(
-    root: Path, repo_id: str, out: Path, *extra: str, steps: int = 2, image: int = 64
+    root: Path, repo_id: str, out: Path, *extra: str, steps: int = 2, image: int = 64, batch: int = 4
 ) -> list[str]:
     """`lerobot-train` arguments for a few steps of a tiny Neon on a local dataset."""
     return [
@@ -65,7 +65,7 @@ def tiny_train_args(
         f"--dataset.root={root}",
         "--dataset.video_backend=pyav",
         f"--steps={steps}",
-        "--batch_size=4",
+        f"--batch_size={batch}",
         f"--save_freq={steps}",
         f"--output_dir={out}",
         "--num_workers=0",

@@ -10,6 +10,7 @@ import torch
 from helpers import features, live_batch
 
 from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.evaluation.intervals import wilson
 from lerobot_policy_neon.model.modalities import ModalityTokens, PointNetEncoder
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 from lerobot_policy_neon.sim.env import NeonG1Env
@@ -154,8 +155,10 @@ def test_modalities_benchmark_quick_runs_every_variant(tmp_path):
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     rows = report["per_variant"]
     assert list(rows) == ["camera_proprio", "eef", "lidar", "eef_lidar"]
-    for r in rows.values():
-        assert r["ci95"][0] <= r["pc_success"] <= r["ci95"][1]
+    for r in rows.values():  # --quick rolls 2 held-out episodes per variant: k of 2 and its interval
+        k = round(r["pc_success"] * 2 / 100)
+        assert r["pc_success"] == 50.0 * k
+        assert r["ci95"] == [round(100 * x, 1) for x in wilson(k, 2)]
     # each extra encoder adds trainable parameters, so the variants really differ
     assert rows["camera_proprio"]["trainable_params"] < rows["eef"]["trainable_params"]
     assert rows["eef"]["trainable_params"] < rows["eef_lidar"]["trainable_params"]

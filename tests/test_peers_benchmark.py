@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 from conftest import have_pretrained_cpu_weights
 
+from lerobot_policy_neon.evaluation.intervals import wilson
+
 ROOT = Path(__file__).resolve().parents[1]
 # neon_flow is neon_golf plus --policy.head_type=flow, which test_sim_e2e trains and evaluates through the
 # same CLIs; diffusion differs from act only in its row of arguments. Leaving both out saves three
@@ -42,7 +44,11 @@ def test_peers_quick_runs_every_method_end_to_end(tmp_path):
     for name, per_task in rows.items():
         r = per_task["reach"]
         assert r["steps"] == 2 and r["episodes"] == 2, name
-        assert r["ci95"][0] <= r["pc_success"] <= r["ci95"][1], name
+        # the figures are those of the episodes lerobot-eval wrote, and the interval is theirs
+        info = json.loads((tmp_path / "reach" / name / "s2" / "eval" / "eval_info.json").read_text())
+        wins = [bool(x) for g in info["per_task"] for x in g["metrics"]["successes"]]
+        assert r["pc_success"] == pytest.approx(100 * sum(wins) / len(wins)), name
+        assert r["ci95"] == [round(100 * x, 1) for x in wilson(sum(wins), len(wins))], name
         assert r["trainable_params"] > 0 and r["ms_per_action"] > 0 and r["s_per_step"] > 0, name
         assert (tmp_path / "reach" / name / "s2" / "eval" / "eval_info.json").is_file()
     # Neon trains the decoder only; its frozen backbone is not counted as trainable
