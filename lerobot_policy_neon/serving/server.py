@@ -167,6 +167,18 @@ class PolicyWorker:
         return step(create_transition(action=prefix))[TransitionKey.ACTION].cpu()
 
 
+def log_request(
+    view: LiveView, worker, t: float, frames: dict, obs: dict, out: dict, latency_s: float
+) -> None:
+    """One answered request in the live view: frames, the state as measured, the chunk's first
+    action as commanded, a chunk mark with its latency (rerun's time is per thread: one thread logs)."""
+    view.at(t)
+    view.frames(frames)
+    view.joints("measured", worker.state_names, obs["observation.state"])
+    view.joints("commanded", worker.names, out["actions"][0])
+    view.chunk(latency_s)
+
+
 def server_timing(seconds: dict[str, float]) -> str:
     """A W3C Server-Timing header value (durations in ms): where a request's time went on the server."""
     return ", ".join(f"{name};dur={1e3 * max(0.0, s):.3f}" for name, s in seconds.items())
@@ -189,8 +201,10 @@ def build_app(
     view: LiveView | None = None,
 ) -> web.Application:
     """`executor`: the model thread (`batching.model_thread`) that loaded the worker's policy;
-    `view`: a rerun live view of every answered request (serving/live_view.py)."""
+    `view`: a rerun live view of every answered request (serving/live_view.py), logged on a thread
+    of its own so neither the event loop nor the model waits for rerun."""
     model = MicroBatcher(worker.predict_batch, max_batch, executor)
+    view_thread = ThreadPoolExecutor(1, thread_name_prefix="neon-live-view") if view is not None else None
     cfg = worker.policy.config
     windows = SessionWindows(worker.cameras, cfg.n_obs_frames, cfg.frame_stride)
     metrics = ServerMetrics(model.batch_sizes)
@@ -264,12 +278,10 @@ def build_app(
             "model": out["inference_ms"] / 1e3,
             "encode": time.perf_counter() - t_answered,
         }
-        if view is not None:
-            view.at(t0 - started)
-            view.frames({c: obs[c] for c in worker.cameras})
-            view.joints("measured", worker.state_names, obs["observation.state"])
-            view.joints("commanded", worker.names, out["actions"][0])
-            view.chunk(time.perf_counter() - t0)
+        if view_thread is not None:
+            frames = {c: obs[c] for c in worker.cameras}
+            latency = time.perf_counter() - t0
+            view_thread.submit(log_request, view, worker, t0 - started, frames, obs, out, latency)
         return web.Response(body=data, content_type=ctype, headers={"Server-Timing": server_timing(timing)})
 
     async def not_found(_: web.Request) -> web.Response:
@@ -286,6 +298,8 @@ def build_app(
 
     async def stop_worker(_: web.Application) -> None:
         model.shutdown()
+        if view_thread is not None:
+            view_thread.shutdown(wait=True)  # every answered request is logged before the view closes
 
     app.on_cleanup.append(stop_worker)
     return app
