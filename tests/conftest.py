@@ -20,10 +20,20 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 torch.set_num_threads(1)
 
 
+NO_CPU_WEIGHTS = (
+    "the CPU preset's pretrained weights are not in the local caches (MobileNetV2 in $TORCH_HOME, "
+    "MiniLM in $HF_HUB_CACHE): on a machine without the model hubs, point them at a populated cache "
+    "(make does so for ../shared/offline), or load the preset once online"
+)
+
+
 def have_pretrained_cpu_weights() -> bool:
-    """MobileNetV2 ImageNet weights + MiniLM in the standard caches (a user without them downloads)."""
+    """MobileNetV2 ImageNet weights and MiniLM in the standard caches (a user without them downloads)."""
     torch_home = Path(os.environ.get("TORCH_HOME", Path.home() / ".cache" / "torch"))
-    return (torch_home / "hub" / "checkpoints" / "mobilenet_v2-b0353104.pth").is_file()
+    hf_hub = Path(os.environ.get("HF_HUB_CACHE", Path.home() / ".cache" / "huggingface" / "hub"))
+    return (torch_home / "hub" / "checkpoints" / "mobilenet_v2-b0353104.pth").is_file() and (
+        hf_hub / "models--sentence-transformers--all-MiniLM-L6-v2"
+    ).is_dir()
 
 
 @pytest.fixture(scope="session")
@@ -51,7 +61,10 @@ GR1_GROOT = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" /
 def gr1_groot() -> Path:
     """The real GR00T sample (GR-1 humanoid, 5 episodes) from ../shared, read-only."""
     if not (GR1_GROOT / "meta" / "modality.json").is_file():
-        pytest.skip(f"the GR00T sample dataset is not at {GR1_GROOT}")
+        pytest.skip(
+            f"the GR00T-Dreams GR-1 sample (Apache-2.0, GR00T-Dreams demo_data) is not at {GR1_GROOT}: "
+            f"it is read from ../shared beside the checkout, never copied into the repo"
+        )
     return GR1_GROOT
 
 

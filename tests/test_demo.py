@@ -6,13 +6,13 @@ import json
 from pathlib import Path
 
 import pytest
-from conftest import have_pretrained_cpu_weights
+from conftest import NO_CPU_WEIGHTS, have_pretrained_cpu_weights
 
 from lerobot_policy_neon.demo import TASKS, run_demo
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason="the CPU preset's MobileNetV2/MiniLM weights")
+@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason=NO_CPU_WEIGHTS)
 def test_demo_runs_end_to_end_at_a_toy_budget(tmp_path, capsys):
     assert run_demo(str(tmp_path), steps=2, scenes=1, eval_episodes=1) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import have_pretrained_cpu_weights
+from conftest import NO_CPU_WEIGHTS, have_pretrained_cpu_weights
 
 from lerobot_policy_neon.evaluation.intervals import wilson
 
@@ -21,7 +21,7 @@ METHODS = ["neon_golf", "act", "smolvla"]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason="the CPU preset's MobileNetV2/MiniLM weights")
+@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason=NO_CPU_WEIGHTS)
 def test_peers_quick_runs_every_method_end_to_end(tmp_path):
     proc = subprocess.run(
         [

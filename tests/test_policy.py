@@ -1,6 +1,6 @@
 import pytest
 import torch
-from conftest import have_pretrained_cpu_weights
+from conftest import NO_CPU_WEIGHTS, have_pretrained_cpu_weights
 from helpers import CAM, live_batch, tiny_config
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.processor import PolicyProcessorPipeline
@@ -127,9 +127,7 @@ def test_save_load_gives_identical_actions(tmp_path, policy):
     assert loaded.model.backbone.text.tokenizer.name_or_path == str(tmp_path / "backbone_processor")
 
 
-@pytest.mark.skipif(
-    not have_pretrained_cpu_weights(), reason="MobileNetV2/MiniLM weights not in the local caches"
-)
+@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason=NO_CPU_WEIGHTS)
 def test_pretrained_backbone_is_referenced_not_saved(tmp_path):
     from helpers import features
 

@@ -9,13 +9,13 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import have_pretrained_cpu_weights
+from conftest import NO_CPU_WEIGHTS, have_pretrained_cpu_weights
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason="the CPU preset's MobileNetV2/MiniLM weights")
+@pytest.mark.skipif(not have_pretrained_cpu_weights(), reason=NO_CPU_WEIGHTS)
 def test_serve_load_quick_reports_overhead_for_every_payload():
     proc = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "serve_load.py"), "--quick"],

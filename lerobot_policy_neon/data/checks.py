@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from ..g1.embodiment import JOINT_BY_KEY
 from ..g1.safety import SafetyConfig
-from .layout import DatasetLayout, decode_span
+from .layout import DatasetLayout, column_values, decode_span
 
 TIME_TOL_S = 1e-3
 MAX_LEAD = 8  # steps searched for the action -> state lead
@@ -44,10 +44,6 @@ def _names(feature: dict) -> list[str] | None:
     if isinstance(names, dict):
         names = next(iter(names.values()), None)
     return list(names) if names else None
-
-
-def _stack(col) -> np.ndarray:
-    return np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in col])
 
 
 class DatasetChecker:
@@ -165,7 +161,7 @@ class DatasetChecker:
             if key not in rows.columns:
                 self.add("error", "widths", ep, key, "feature listed in info.json but no such column")
                 continue
-            values = _stack(rows[key]) if len(rows) else np.zeros((0, 1))
+            values = column_values(rows, key) if len(rows) else np.zeros((0, 1))
             width = int(np.prod(feat["shape"]))
             if values.shape[1] != width:
                 self.add(
@@ -288,7 +284,7 @@ class DatasetChecker:
         if not joints:
             self.skip("state_jump", "observation.state names no G1 joint (e.g. 'kLeftElbow.q')")
             return
-        state = _stack(rows["observation.state"])
+        state = column_values(rows, "observation.state")
         if state.shape[1] != len(names):
             return  # a width error is already reported
         self.checked["state_jump"] += 1
@@ -318,7 +314,7 @@ class DatasetChecker:
         if not shared:
             self.skip("action_offset", "state and action share no dimension name")
             return
-        s_all, a_all = _stack(rows["observation.state"]), _stack(rows["action"])
+        s_all, a_all = column_values(rows, "observation.state"), column_values(rows, "action")
         if s_all.shape[1] != len(s_names) or a_all.shape[1] != len(a_names):
             return  # a width error is already reported; names cannot be matched to columns
         s, a = s_all[:, [i for i, _ in shared]], a_all[:, [j for _, j in shared]]

@@ -16,7 +16,7 @@ import json
 
 import numpy as np
 
-from ..groot.stats import column_values
+from .layout import column_values
 
 STAT_KEYS = ("mean", "std", "min", "max", "q01", "q99")
 INFO_KEYS = ("video.fps", "video.codec", "video.pix_fmt")
@@ -28,13 +28,11 @@ class GrootLoaderChecks:
         self.c, self.ds = checker, checker.ds
         self.stats: dict | None = None
         self._values: dict[str, list[np.ndarray]] = {}
-
-    def _stat_columns(self) -> list[str]:
-        cols = {"observation.state", "action"}
+        cols = {"observation.state", "action"}  # the state/action columns modality.json slices
         for part, default in (("state", "observation.state"), ("action", "action")):
             for spec in (self.ds.modality or {}).get(part, {}).values():
                 cols.add(spec.get("original_key", default))
-        return sorted(c for c in cols if c in self.ds.features)
+        self.columns = sorted(c for c in cols if c in self.ds.features)
 
     def check_meta(self) -> None:
         self._check_video_info()
@@ -101,7 +99,7 @@ class GrootLoaderChecks:
             )
             return
         self.stats = json.loads(path.read_text())
-        for col in self._stat_columns():
+        for col in self.columns:
             width = int(np.prod(self.ds.features[col]["shape"]))
             entry = self.stats.get(col)
             if not isinstance(entry, dict):
@@ -123,7 +121,7 @@ class GrootLoaderChecks:
                     )
 
     def add_episode(self, rows) -> None:
-        for col in self._stat_columns():
+        for col in self.columns:
             if col not in rows.columns or not len(rows):
                 continue
             values = column_values(rows, col)

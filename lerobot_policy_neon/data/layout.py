@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 
@@ -109,6 +110,11 @@ class DatasetLayout:
         return EpisodeVideo(
             path, float(meta[f"videos/{key}/from_timestamp"]), float(meta[f"videos/{key}/to_timestamp"])
         )
+
+
+def column_values(rows: pd.DataFrame, key: str) -> np.ndarray:
+    """A parquet column as (frames, width) float64 (scalars, bools and fixed-size lists alike)."""
+    return np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in rows[key]])
 
 
 def decode_span(video: EpisodeVideo, fps: float):

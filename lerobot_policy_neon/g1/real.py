@@ -99,7 +99,7 @@ class NeonG1(Robot):
         self.actuator.estop()
 
     def reset_safety(self) -> None:
-        self.actuator.reset(self.actuator.layer.last)
+        self.actuator.clear_latches()
 
     def send_action(self, action: dict) -> dict:
         """The command actually sent (after the safety layer), by name."""

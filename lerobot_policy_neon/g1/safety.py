@@ -185,6 +185,10 @@ class SafeActuator:
             self.layer.reset(current)
             self._last_tick = None
 
+    def clear_latches(self) -> None:
+        """Leave an E-stop or fall hold where the robot now is."""
+        self.reset(self.layer.last)
+
     def vector(self, action) -> np.ndarray | None:
         """An action as the layer's target vector; a dict missing a name is rejected (logged)."""
         if not isinstance(action, dict):

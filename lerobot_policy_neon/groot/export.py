@@ -21,7 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from tqdm import tqdm
 
-from ..data.layout import DatasetLayout
+from ..data.layout import DatasetLayout, column_values
 from .embodiments import (
     DEFAULT_ACTION_HORIZON,
     EMBODIMENTS,
@@ -33,20 +33,13 @@ from .embodiments import (
     modality_config_py,
 )
 from .modality import LANGUAGE_KEY, build_modality
-from .stats import DatasetStats, column_values, numeric_columns
+from .stats import DatasetStats, numeric_columns
 from .video import write_episode_video
 
 CHUNKS_SIZE = 1000
 DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
 VIDEO_PATH = "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4"
 LANGUAGE_COLUMN = f"annotation.{LANGUAGE_KEY}"
-
-
-def _plain(value):
-    """Nested numpy (object arrays of arrays, as parquet returns them) -> JSON lists."""
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value] if value.dtype == object else value.tolist()
-    return value.item() if isinstance(value, np.generic) else value
 
 
 def video_info(path: Path) -> dict:

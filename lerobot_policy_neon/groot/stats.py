@@ -12,16 +12,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..data.layout import column_values
+
 STATS = ("mean", "std", "min", "max", "q01", "q99")
 
 
 def numeric_columns(features: dict) -> list[str]:
     return [k for k, f in features.items() if f.get("dtype") not in ("video", "image", "string")]
-
-
-def column_values(rows, key: str) -> np.ndarray:
-    """A parquet column as (frames, width) float64 (scalars, bools and fixed-size lists alike)."""
-    return np.stack([np.asarray(v, dtype=np.float64).reshape(-1) for v in rows[key]])
 
 
 def column_stats(values: np.ndarray) -> dict[str, list[float]]:

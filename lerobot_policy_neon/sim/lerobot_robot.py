@@ -92,7 +92,7 @@ class NeonG1Sim(Robot):
         self.actuator.estop()
 
     def reset_safety(self) -> None:
-        self.actuator.reset(self.actuator.layer.last)
+        self.actuator.clear_latches()
 
     def calibrate(self) -> None:
         pass

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from ..data.layout import DatasetLayout, decode_span
+from ..data.layout import DatasetLayout, column_values, decode_span
 from ..g1.embodiment import CONTROL_MODES, STAND_POSE
 from ..sim.dataset_features import dataset_features
 from .recipe import Recipe, RecipeError, Source
@@ -32,11 +32,11 @@ def _masked_stats(root: Path) -> None:
     (per column; a column valid nowhere keeps LeRobot's figures)."""
     layout = DatasetLayout(root)
     rows = [layout.episode_rows(ep) for ep in layout.episode_indices()]
-    mask = np.concatenate([np.stack(r[MASK_KEY].to_numpy()) for r in rows]) > 0.5
+    mask = np.concatenate([column_values(r, MASK_KEY) for r in rows]) > 0.5
     path = root / "meta" / "stats.json"
     stats = json.loads(path.read_text())
     for key in ("observation.state", "action"):
-        values = np.concatenate([np.stack(r[key].to_numpy()) for r in rows]).astype(np.float64)
+        values = np.concatenate([column_values(r, key) for r in rows])
         entry = stats[key]
         for d in range(values.shape[1]):
             valid = values[mask[:, d], d]
