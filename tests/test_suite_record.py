@@ -79,3 +79,27 @@ def test_unknown_suite_is_an_error_naming_the_suites(tmp_path):
     with pytest.raises(ValueError, match="g1_object"):
         neon(["sim", "record", "--suite", "g1_objekt", "--episodes", "1", "--out", str(tmp_path / "x")])
     assert "touch_object" in TASKS
+
+
+def test_recorded_frames_are_the_renders_eval_sees(suite_data):
+    """A policy trains on decoded video and is evaluated on raw renders: the two must agree.
+    LeRobot's default AV1 4:2:0 crf-30 moved a 128 px pixel by 0.012 on average and flipped which
+    block a trained policy picked; the sim records lossless H.264 4:4:4 (`sim_video_encoder`)."""
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_policy_neon.sim.env import NeonG1Env
+
+    ds = LeRobotDataset("neon/touch_object_table_goal", root=suite_data, video_backend="pyav")
+    prov = read_provenance(suite_data)
+    env = NeonG1Env(task="touch_object", image_size=32)
+    for ep in range(3):
+        p = prov[ep]
+        assert p["task"] == "touch_object"
+        options = {"slots": p["slots"], "variation": p["variation"]}
+        obs, _ = env.reset(seed=p["seed"], options=options)
+        raw = obs["pixels"]["ego_view"].astype(np.float32) / 255
+        first = int(ds.meta.episodes["dataset_from_index"][ep])
+        decoded = ds[first]["observation.images.ego_view"].permute(1, 2, 0).numpy()
+        assert np.abs(decoded - raw).max() <= 3 / 255, f"episode {ep}: decoded frame is not the render"
+    env.close()

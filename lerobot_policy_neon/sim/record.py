@@ -12,7 +12,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from .dataset_features import dataset_features
+from .dataset_features import dataset_features, sim_video_encoder
 
 
 def record_expert(
@@ -51,6 +51,7 @@ def record_expert(
             control_mode, image_size, env.cameras, eef_state, env.lidar.n if lidar else 0
         ),
         use_videos=True,
+        rgb_encoder=sim_video_encoder(),
     )
     kept = failed = 0
     seed_i = seed

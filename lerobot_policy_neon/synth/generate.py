@@ -54,7 +54,7 @@ def _generate_part(args) -> dict:
     spec_dict, task, lo, hi, part_dir = args
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from ..sim.dataset_features import dataset_features
+    from ..sim.dataset_features import dataset_features, sim_video_encoder
     from ..sim.env import NeonG1Env
     from ..sim.expert import ExpertActor
     from ..sim.rollout import run_episode
@@ -93,6 +93,7 @@ def _generate_part(args) -> dict:
         robot_type="unitree_g1",
         features=dataset_features(spec.control_mode, spec.image_size, env.cameras, eef, lidar_points),
         use_videos=True,
+        rgb_encoder=sim_video_encoder(),
     )
     provenance, failures = [], 0
     for slot in range(lo, hi):
