@@ -59,6 +59,13 @@ class NeonConfig(PreTrainedConfig):
     # same meaning (data/phrasings.py); `paraphrases` is filled from the dataset at training time.
     paraphrase_prob: float = 0.5
     paraphrases: dict[str, list[str]] = field(default_factory=dict)
+    # Training: weight of the instruction-contrast loss (model/contrast.py). Each sample is also
+    # decoded with another sample's instruction (not a phrasing of the same meaning), and the loss
+    # with the wrong words must exceed the loss with the right ones by `language_contrast_margin`
+    # (normalised action units). It makes the words matter on frames where the motion under way
+    # would otherwise say enough. 0 disables it (one decoder pass per step instead of two).
+    language_contrast: float = 0.0
+    language_contrast_margin: float = 0.5
     pretrained_backbone_weights: bool = True  # torchvision ImageNet weights (from TORCH_HOME)
     select_layer: int | None = None  # decoder layer whose hidden states are used; None = family default
     freeze_backbone: bool = True
@@ -176,6 +183,11 @@ class NeonConfig(PreTrainedConfig):
         parse_fusion(self.language_fusion)
         if self.drop_n_last_frames < 0:
             raise ValueError(f"NeonConfig.drop_n_last_frames={self.drop_n_last_frames} must be >= 0")
+        if self.language_contrast < 0 or self.language_contrast_margin <= 0:
+            raise ValueError(
+                f"NeonConfig.language_contrast={self.language_contrast} must be >= 0 and "
+                f"language_contrast_margin={self.language_contrast_margin} > 0"
+            )
         if not 0.0 <= self.paraphrase_prob <= 1.0:
             raise ValueError(f"NeonConfig.paraphrase_prob={self.paraphrase_prob} must be in [0, 1]")
         _choice("backbone_features", self.backbone_features, ("language", "vision"))

@@ -20,6 +20,7 @@ from .configuration_neon import NeonConfig
 from .feature_keys import OBS_AUDIO
 from .model.backbones import has_pretrained_source
 from .model.backbones.base import resize_frames
+from .model.contrast import contrast_hinge, wrong_instructions
 from .model.frame_window import EncodedFrameWindow, FrameWindow
 from .model.network import SAVED_PROCESSOR_DIR, NeonNetwork, family
 
@@ -73,11 +74,26 @@ class NeonPolicy(PreTrainedPolicy):
         memory, mask, cond = self.decoder_inputs(batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
-        per_sample = self.model.head.loss(  # action_mask: a data soup's per-column validity (soup/build.py)
-            memory, mask, cond, batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask")
-        )
+        targets = (batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask"))
+        # action_mask: a data soup's per-column validity (soup/build.py)
+        per_sample = self.model.head.loss(memory, mask, cond, *targets)
+        info = {"mse": per_sample.detach().mean().item()}
+        if self.training and self.config.language_contrast > 0:
+            hinge = self._instruction_contrast(batch, per_sample, targets)
+            info["contrast"] = hinge.detach().mean().item()
+            per_sample = per_sample + self.config.language_contrast * hinge
         loss = per_sample.mean() if reduction == "mean" else per_sample
-        return loss, {"mse": per_sample.detach().mean().item()}
+        return loss, info
+
+    def _instruction_contrast(self, batch: dict, right: Tensor, targets: tuple) -> Tensor:
+        """The margin loss of model/contrast.py: the same samples decoded with wrong instructions."""
+        _, text = self._state_and_text(batch)
+        wrong_text, differs = wrong_instructions(text, self.config.paraphrases)
+        if not differs.any():
+            return torch.zeros_like(right)
+        memory, mask, cond = self.decoder_inputs({**batch, TASK: wrong_text})
+        wrong = self.model.head.loss(memory, mask, cond, *targets)
+        return contrast_hinge(right, wrong, differs, self.config.language_contrast_margin)
 
     @torch.no_grad()
     def predict_action_chunk(

@@ -103,3 +103,32 @@ def test_training_swaps_phrasings_of_the_same_meaning_and_evaluation_never_does(
     assert swapped == {"b red", "c red"} and policy._paraphrase(["other"]) == ["other"]
     policy.eval()
     assert policy._paraphrase(["a red"]) == ["a red"]
+
+
+def test_instruction_contrast_pairs_other_meanings_and_opens_a_margin():
+    from lerobot_policy_neon.model.contrast import wrong_instructions
+
+    same = {"a red": ["b red"], "b red": ["a red"]}
+    wrong, differs = wrong_instructions(["a red", "b red", "blue"], same)
+    assert wrong == ["b red", "blue", "a red"] and differs.tolist() == [False, True, True]
+
+    torch.manual_seed(0)
+    cfg = tiny_config(hidden_dim=32, n_heads=4, language_contrast=1.0, language_contrast_margin=0.5)
+    policy = NeonPolicy(cfg).train()
+    opt = torch.optim.Adam(policy.get_optim_params(), lr=2e-3)
+    batch = {
+        CAM: torch.rand(1, 1, 3, 64, 64).expand(2, -1, -1, -1, -1),
+        "observation.state": torch.zeros(2, 17),
+        "task": ["push the red block", "push the blue block"],
+        "action": torch.stack([torch.full((16, 17), 1.0), torch.full((16, 17), -1.0)]),
+    }
+    _, info = policy.forward(batch)
+    assert info["contrast"] > 0.4  # at first the words barely change the output: the hinge is ~ the margin
+    for _ in range(120):
+        loss, info = policy.forward(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert info["contrast"] < 0.05 and info["mse"] < 0.1
+    with pytest.raises(ValueError, match="language_contrast_margin"):
+        tiny_config(language_contrast_margin=0.0)
