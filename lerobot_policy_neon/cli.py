@@ -113,6 +113,14 @@ def build_parser() -> argparse.ArgumentParser:
     ol.add_argument("--episodes", type=int, nargs="+", default=None, help="episode indices (default: all)")
     ol.add_argument("--action-horizon", type=int, default=16, help="steps executed between two queries")
     ol.add_argument("--output-dir", "--output_dir", dest="output_dir", default="outputs/open_loop")
+    inf = ev_sub.add_parser(
+        "instruction-follow",
+        help="per recorded scene, is the first chunk nearest the named object's expert chunk?",
+    )
+    inf.add_argument("--policy.path", dest="policy_path", required=True)
+    inf.add_argument("--dataset.repo_id", dest="repo_id", required=True)
+    inf.add_argument("--dataset.root", dest="root", required=True, help="a --every-instruction recording")
+    inf.add_argument("--horizon", type=int, default=8, help="chunk steps compared")
     srv = sub.add_parser("serve", help="serve a checkpoint over HTTP (GET /health, POST /predict, ...)")
     srv.add_argument("--policy.path", dest="policy_path", required=True)
     srv.add_argument("--host", default="127.0.0.1", help="bind address (non-loopback needs --token)")
@@ -189,6 +197,11 @@ def main(argv: list[str] | None = None) -> int:
             display=args.display,
         )
         print(json.dumps(r))
+        return 0
+    if args.command == "eval" and args.eval_command == "instruction-follow":
+        from .evaluation.instruction_follow import instruction_follow
+
+        print(json.dumps(instruction_follow(args.policy_path, args.repo_id, args.root, args.horizon)))
         return 0
     if args.command == "eval":
         from .evaluation.open_loop import open_loop_eval
