@@ -39,3 +39,27 @@ def test_follow_rate_is_one_for_the_named_chunk_and_chance_for_a_fixed_choice():
     )
     with pytest.raises(ValueError, match="every-instruction"):
         follow_rate([], chunks.__getitem__, chunks.__getitem__)
+
+
+@pytest.mark.slow
+def test_cli_scores_a_trained_checkpoint_on_every_scene(every_instruction, tmp_path):
+    import json
+
+    from helpers import run_cli, tiny_train_args
+
+    repo = "neon/touch_object"
+    run_cli("lerobot-train", tiny_train_args(every_instruction, repo, tmp_path / "train", image=32))
+    ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
+    out = run_cli(
+        "neon",
+        [
+            "eval",
+            "instruction-follow",
+            f"--policy.path={ckpt}",
+            f"--dataset.repo_id={repo}",
+            f"--dataset.root={every_instruction}",
+        ],
+    )
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert (report["scenes"], report["decisions"], report["chance"]) == (2, 8, 0.25)
+    assert report["mse_others"] > 0  # the scene's expert chunks were read and differ

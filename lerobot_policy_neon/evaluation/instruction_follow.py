@@ -63,24 +63,21 @@ def follow_rate(
 
 @torch.no_grad()
 def instruction_follow(ckpt: str, repo_id: str, root: str, horizon: int = 8, progress: bool = True) -> dict:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     from ..data.provenance import read_provenance
     from .checkpoint import load_policy
+    from .open_loop import chunk_at, windowed_dataset
 
     policy, pre, post = load_policy(ckpt)
     cfg = policy.config
     if not 1 <= horizon <= cfg.chunk_size:
         raise ValueError(f"--horizon={horizon} must be in 1..{cfg.chunk_size} (the chunk size)")
-    probe = LeRobotDataset(repo_id, root=root, video_backend="pyav")
+    ds = windowed_dataset(cfg, repo_id, root)
     provenance = read_provenance(root)
-    if len(provenance) != probe.num_episodes:
+    if len(provenance) != ds.num_episodes:
         raise ValueError(
-            f"{root} has {probe.num_episodes} episodes but {len(provenance)} provenance lines "
+            f"{root} has {ds.num_episodes} episodes but {len(provenance)} provenance lines "
             "(meta/provenance.jsonl, written by neon sim record)"
         )
-    delta = {k: [i / probe.fps for i in cfg.observation_delta_indices] for k in cfg.cameras}
-    ds = LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
     start, end = ds.meta.episodes["dataset_from_index"], ds.meta.episodes["dataset_to_index"]
 
     def expert_chunk(ep: int) -> np.ndarray:
@@ -90,10 +87,8 @@ def instruction_follow(ckpt: str, repo_id: str, root: str, horizon: int = 8, pro
         return np.stack(rows)
 
     def predicted_chunk(ep: int) -> np.ndarray:
-        item = ds[int(start[ep])]
-        batch = {k: (v[None] if torch.is_tensor(v) else v) for k, v in item.items()}
         policy.reset()
-        return post(policy.predict_action_chunk(pre(batch)))[0, :horizon].cpu().numpy()
+        return chunk_at(policy, pre, post, ds, int(start[ep]))[:horizon]
 
     report = follow_rate(scene_groups(provenance), expert_chunk, predicted_chunk, progress)
     return {**report, "checkpoint": str(ckpt), "dataset": str(root), "horizon": horizon}

@@ -46,6 +46,22 @@ def metrics(pred: np.ndarray, truth: np.ndarray, names: list[str]) -> dict:
     return {"overall": overall, "per_group": per_group, "per_joint": per_joint, "frames": int(len(truth))}
 
 
+def windowed_dataset(cfg, repo_id: str, root):
+    """The recording with each camera's frame window as the policy's config asks for it."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    probe = LeRobotDataset(repo_id, root=root, video_backend="pyav")
+    delta = {k: [i / probe.fps for i in cfg.observation_delta_indices] for k in cfg.cameras}
+    return LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
+
+
+@torch.no_grad()
+def chunk_at(policy, pre, post, ds, t: int) -> np.ndarray:
+    """The policy's chunk (physical units) at dataset frame t."""
+    batch = {k: (v[None] if torch.is_tensor(v) else v) for k, v in ds[t].items()}
+    return post(policy.predict_action_chunk(pre(batch)))[0].cpu().numpy()
+
+
 @torch.no_grad()
 def predict_episode(
     policy, pre, post, ds, lo: int, hi: int, horizon: int
@@ -53,9 +69,7 @@ def predict_episode(
     """Predicted and recorded actions of frames lo..hi (dataset-relative), querying every `horizon`."""
     preds, truth, points = [], [], []
     for t in range(lo, hi, horizon):
-        item = ds[t]
-        batch = {k: (v[None] if torch.is_tensor(v) else v) for k, v in item.items()}
-        chunk = post(policy.predict_action_chunk(pre(batch)))[0].cpu().numpy()
+        chunk = chunk_at(policy, pre, post, ds, t)
         n = min(horizon, hi - t, len(chunk))
         preds.append(chunk[:n])
         points.append(t - lo)
@@ -111,17 +125,13 @@ def open_loop_eval(
     output_dir: str | Path = "outputs/open_loop",
     progress: bool = True,
 ) -> dict:
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
     from .checkpoint import load_policy
 
     policy, pre, post = load_policy(ckpt)
     cfg = policy.config
     if not 1 <= action_horizon <= cfg.chunk_size:
         raise ValueError(f"--action-horizon={action_horizon} must be in 1..{cfg.chunk_size} (the chunk size)")
-    probe = LeRobotDataset(repo_id, root=root, video_backend="pyav")
-    delta = {k: [i / probe.fps for i in cfg.observation_delta_indices] for k in cfg.cameras}
-    ds = LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
+    ds = windowed_dataset(cfg, repo_id, root)
     names = list(cfg.action_names)
     recorded = ds.meta.features["action"].get("names")
     if recorded and list(recorded) != names:
