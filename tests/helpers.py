@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -36,12 +38,32 @@ def live_batch(b: int = 2, image: int = 64, state_dim: int = 17, seed: int = 0, 
     return batch
 
 
+TEARDOWN_ABORT = "terminate called without an active exception"
+
+
+def run_process(
+    argv: list[str], cwd: Path | None = None, timeout: int = 900, env: dict | None = None
+) -> subprocess.CompletedProcess:
+    """Run a command, capturing its output, with Python's fault handler on (stacks on a crash).
+
+    A process that aborts with TEARDOWN_ABORT at interpreter exit hit pyarrow's shutdown race (its
+    threads outlive the interpreter: apache/arrow#36389, huggingface/datasets#7566; seen once in CI,
+    not reproducible in 20 runs here). That one failure is run again once, visibly; a second abort,
+    or any other failure, stays a failure."""
+    env = {**os.environ, **(env or {}), "PYTHONFAULTHANDLER": "1"}
+    proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
+    if proc.returncode == -signal.SIGABRT and TEARDOWN_ABORT in proc.stderr:
+        print(f"{argv[:2]} aborted at interpreter exit (pyarrow teardown race); running it again")
+        proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env)
+    return proc
+
+
 def run_cli(
     name: str, args: list[str], cwd: Path | None = None, timeout: int = 900
 ) -> subprocess.CompletedProcess:
     """Run a console script of this venv (a real LeRobot CLI) and fail with its output."""
     exe = Path(sys.executable).with_name(name)
-    proc = subprocess.run([str(exe), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    proc = run_process([str(exe), *args], cwd=cwd, timeout=timeout)
     if proc.returncode != 0:
         raise AssertionError(
             f"{name} failed ({proc.returncode}):\n{proc.stdout[-4000:]}\n{proc.stderr[-8000:]}"

@@ -1,19 +1,17 @@
 """Every example in examples/ runs as written (tiny twin settings), chained the way a user would."""
 
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from helpers import run_process
 
 pytestmark = pytest.mark.slow
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def run(script: str, *args: str) -> str:
-    proc = subprocess.run(
-        [sys.executable, str(EXAMPLES / script), *args], capture_output=True, text=True, timeout=900
-    )
+    proc = run_process([sys.executable, str(EXAMPLES / script), *args])
     assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}"
     return proc.stdout
 

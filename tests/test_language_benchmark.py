@@ -3,11 +3,11 @@ language benchmark (record with every instruction, cache where it applies, the r
 closed-loop language report beside the baselines). The path, not the learning, is checked."""
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from helpers import run_process
 
 ROOT = Path(__file__).resolve().parents[1]
 FAMILIES = ("tiny:torchvision", "tiny:qwen2_5_vl", "tiny:smolvlm")
@@ -16,7 +16,7 @@ FAMILIES = ("tiny:torchvision", "tiny:qwen2_5_vl", "tiny:smolvlm")
 @pytest.mark.slow
 def test_language_quick_covers_each_family_with_its_baselines(tmp_path):
     cmd = [sys.executable, str(ROOT / "benchmarks" / "language.py"), "--quick", "--out", str(tmp_path)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    proc = run_process(cmd)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     expected = {f"{task}/{family}" for task in ("touch_object", "push_object") for family in FAMILIES}

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from helpers import features, live_batch
+from helpers import features, live_batch, run_process
 
 from lerobot_policy_neon.configuration_neon import NeonConfig
 from lerobot_policy_neon.evaluation.intervals import wilson
@@ -140,17 +140,11 @@ def test_sim_records_trains_and_evaluates_with_eef_and_lidar(tmp_path):
 def test_modalities_benchmark_quick_runs_every_variant(tmp_path):
     """`benchmarks/modalities.py --quick`: four decoders from one cache, rolled out with their sensors."""
     import json
-    import subprocess
     import sys
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "modalities.py"
-    proc = subprocess.run(
-        [sys.executable, str(script), "--quick", "--work", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
+    proc = run_process([sys.executable, str(script), "--quick", "--work", str(tmp_path)])
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     rows = report["per_variant"]

@@ -3,15 +3,13 @@ CPUs), from live frames and from the feature cache. The 2-process run (batch 4 p
 near the loss a 1-process run with the same global batch (8) reaches from the same seed and steps:
 within 5% of what training gained over the untrained policy (measured: 0.4410 vs 0.4405 from 1.494)."""
 
-import os
 import socket
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
-from helpers import CAM, run_cli, tiny_config, tiny_train_args
+from helpers import CAM, run_cli, run_process, tiny_config, tiny_train_args
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 
@@ -37,13 +35,7 @@ def _train(root, out: Path, processes: int, *extra: str) -> Path:
     else:
         exe = Path(sys.executable).parent  # this venv's console scripts
         cmd = [str(exe / "torchrun"), f"--nproc_per_node={processes}", f"--master_port={_free_port()}"]
-        proc = subprocess.run(
-            [*cmd, str(exe / "lerobot-train"), *args],
-            env={**os.environ, "ACCELERATE_USE_CPU": "true"},
-            capture_output=True,
-            text=True,
-            timeout=900,
-        )
+        proc = run_process([*cmd, str(exe / "lerobot-train"), *args], env={"ACCELERATE_USE_CPU": "true"})
         assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-5000:]
         assert f"Effective batch size: {8 // processes} x {processes} = 8" in proc.stdout + proc.stderr
     return out / "checkpoints" / f"{STEPS:06d}" / "pretrained_model"

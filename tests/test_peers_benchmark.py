@@ -4,12 +4,12 @@ real lerobot-eval in the G1 sim, and lands in the table (who wins is not asserte
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from conftest import NO_CPU_WEIGHTS, have_pretrained_cpu_weights
+from helpers import run_process
 
 from lerobot_policy_neon.evaluation.intervals import wilson
 
@@ -23,7 +23,7 @@ METHODS = ["neon_golf", "act", "smolvla"]
 @pytest.mark.slow
 @pytest.mark.skipif(not have_pretrained_cpu_weights(), reason=NO_CPU_WEIGHTS)
 def test_peers_quick_runs_every_method_end_to_end(tmp_path):
-    proc = subprocess.run(
+    proc = run_process(
         [
             sys.executable,
             str(ROOT / "benchmarks" / "peers.py"),
@@ -32,10 +32,7 @@ def test_peers_quick_runs_every_method_end_to_end(tmp_path):
             str(tmp_path),
             "--methods",
             *METHODS,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
+        ]
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -4,12 +4,12 @@ load phases without an error, and the report carries the overhead split the READ
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from conftest import NO_CPU_WEIGHTS, have_pretrained_cpu_weights
+from helpers import run_process
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -17,12 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 @pytest.mark.skipif(not have_pretrained_cpu_weights(), reason=NO_CPU_WEIGHTS)
 def test_serve_load_quick_reports_overhead_for_every_payload():
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "serve_load.py"), "--quick"],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+    proc = run_process([sys.executable, str(ROOT / "benchmarks" / "serve_load.py"), "--quick"], timeout=600)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     report = json.loads(proc.stdout.strip().splitlines()[-1])
     for variant in ("jpeg", "raw", "jpeg_noise", "jpeg_httpx"):
