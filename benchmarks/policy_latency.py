@@ -5,9 +5,12 @@ with and without streaming encoding.
 
 Presets: the CPU preset (frozen MobileNetV2 + MiniLM, needs their weights in TORCH_HOME /
 HF_HUB_CACHE) and the tiny Qwen2.5-VL twin. Medians over runs, batch 1 and 8, one camera x 4 frames.
-"full window": the old path, every call encodes the whole 4-frame window (a window batch);
-"streamed": a live call with one new frame, the window's other three reuse their features (the CNN
-family; the video language models re-encode the clip, see model/network.py). The golf decoder's
+"full window": the old path, every call encodes the whole 4-frame window (a window batch, the frame
+memo emptied before each call); "streamed": a live call with one new frame, the window's other three
+reuse their features; "window resent": a whole window per call whose three older frames came in the
+previous call (what `neon serve` sessions and NeonClient send), found again by content
+(model/frame_memo.py). Streaming is for the CNN family; the video language models re-encode the clip
+(see model/network.py). The golf decoder's
 FLOPs are counted by torch's FlopCounterMode. The last line is one JSON object with the headline figures.
 """
 
@@ -76,14 +79,32 @@ def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
                 median_ms(lambda m=memory, k=mask, c=cond: policy.model.head.sample(m, k, c), runs), 3
             )
             row[f"predict_chunk_ms_b{b}"] = round(
-                median_ms(lambda bt=batch: policy.predict_action_chunk(bt), max(3, runs // 4)), 2
+                median_ms(lambda bt=batch: _full_window(policy, bt), max(3, runs // 4)), 2
             )
             if b == 1:
                 with FlopCounterMode(display=False) as flops:
                     policy.model.head.sample(memory, mask, cond)
                 row["decoder_gflop"] = round(flops.get_total_flops() / 1e9, 3)
                 row["streamed_chunk_ms_b1"] = _streamed_ms(policy, batch, image_size, runs)
+                row["resent_window_chunk_ms_b1"] = _resent_window_ms(policy, batch, image_size, runs)
     return row
+
+
+def _full_window(policy, batch: dict):
+    policy.model.frame_memo.clear()  # nothing kept: every frame of the window is encoded
+    return policy.predict_action_chunk(batch)
+
+
+def _resent_window_ms(policy, batch: dict, image_size: int, runs: int) -> float | None:
+    """A whole sliding window per call (3 of its 4 frames sent before); None if the family does not stream."""
+    if not policy.model.streams_frames:
+        return None
+    frames = [torch.rand(1, 3, image_size, image_size) for _ in range(runs + 8)]
+    calls = iter(torch.stack(frames[t - 3 : t + 1], dim=1) for t in range(3, len(frames)))
+    live = {"observation.state": batch["observation.state"], "task": batch["task"]}
+    policy.model.frame_memo.clear()
+    with torch.no_grad():
+        return round(median_ms(lambda: policy.predict_action_chunk({**live, CAM: next(calls)}), runs), 2)
 
 
 def _streamed_ms(policy, batch: dict, image_size: int, runs: int) -> float | None:
@@ -119,6 +140,7 @@ def main() -> None:
         "decoder_ms_b8",
         "predict_chunk_ms_b1",
         "streamed_chunk_ms_b1",
+        "resent_window_chunk_ms_b1",
         "predict_chunk_ms_b8",
     ]
     print(" | ".join(cols))
@@ -137,6 +159,7 @@ def main() -> None:
                 "chunk_ms_p50": cpu["streamed_chunk_ms_b1"],
                 "chunk_ms_p50_full_window": cpu["predict_chunk_ms_b1"],
                 "streaming_speedup": round(cpu["predict_chunk_ms_b1"] / cpu["streamed_chunk_ms_b1"], 2),
+                "resent_window_chunk_ms_p50": cpu["resent_window_chunk_ms_b1"],
                 "golf_decoder_ms_p50": cpu["decoder_ms_b1"],
                 "golf_decoder_gflop": cpu["decoder_gflop"],
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],

@@ -14,8 +14,11 @@ httpx (NeonClient's transport); and, for scale, the same request to a bare aioht
 only hands a pre-decoded window to the same model thread (`serve_floor`: this machine's floor for
 any HTTP server with a model thread). In-process `predict_action_chunk` on the same observation is
 timed in every round for reference (this machine slows down under sustained load). Then N httpx clients hammer the server for the given time, each sending
-the whole 4-frame JPEG window of sim frames as `NeonClient` does: once with micro-batching off
-(`--max-batch 1`) and once with it on (`--max-batch N`), same payload.
+the whole 4-frame JPEG window of sim frames as `NeonClient` does, with one frame per request that
+neither it nor any other client sent before (`robot_windows`): once with micro-batching off
+(`--max-batch 1`) and once with it on (`--max-batch N`), same payloads. The overhead phase sends
+the same frame each time: the server then encodes no frame, and what it measures (round trip minus
+model time) does not depend on that.
 Last line: JSON with the headline figures.
 """
 
@@ -98,20 +101,27 @@ def noise_frames(image: int, n: int) -> list[np.ndarray]:
     return [rng.integers(0, 255, (image, image, 3), dtype=np.uint8) for _ in range(n)]
 
 
+def frame_doc(pixels: np.ndarray, encoding: str = "jpeg") -> dict:
+    """One frame on the wire: JPEG (quality 90) or raw uint8 pixels."""
+    if encoding == "raw":
+        return {"encoding": "raw", "data": pixels.tobytes(), "shape": list(pixels.shape)}
+    buf = io.BytesIO()
+    Image.fromarray(pixels).save(buf, format="JPEG", quality=90)
+    return {"encoding": "jpeg", "data": buf.getvalue()}
+
+
 def body(frames: list[np.ndarray], encoding: str = "jpeg") -> bytes:
-    """One frame (the server's frame window advances) or, given several, the whole window;
-    JPEG (quality 90) or raw uint8 pixels."""
-    encoded = []
-    for pixels in frames:
-        if encoding == "raw":
-            encoded.append({"encoding": "raw", "data": pixels.tobytes(), "shape": list(pixels.shape)})
-            continue
-        buf = io.BytesIO()
-        Image.fromarray(pixels).save(buf, format="JPEG", quality=90)
-        encoded.append({"encoding": "jpeg", "data": buf.getvalue()})
-    cam = encoded[0] if len(frames) == 1 else encoded
+    """One frame (the server's frame window advances) or, given several, the whole window."""
+    return window_body([frame_doc(f, encoding) for f in frames])
+
+
+def window_body(docs: list[dict]) -> bytes:
+    cam = docs[0] if len(docs) == 1 else docs
     doc = {"task": "push the block to the goal", "observation": {CAM: cam, "observation.state": [0.0] * 17}}
     return msgpack.packb(doc, use_bin_type=True)
+
+
+ROBOT_WINDOWS = 400  # per client: more than a run of --seconds 60 sends here, so none is sent twice
 
 
 def neon_serve(ckpt: str, max_batch: int = 1, queue_size: int = 8) -> list[str]:
@@ -172,25 +182,47 @@ def serve_floor(ckpt: str, port: int) -> None:
     web.run_app(app, host="127.0.0.1", port=port, print=None, access_log=None)
 
 
-def load(ckpt: str, payload: bytes, clients: int, seconds: float, max_batch: int) -> dict:
-    """`clients` threads post `payload` back to back for `seconds`; latencies, errors, throughput."""
+def robot_windows(frames: list[np.ndarray], robots: int, n: int) -> list[list[bytes]]:
+    """Per robot, `n` sliding 4-frame JPEG windows, one new frame per request, as NeonClient sends:
+    the sim frames with a small corner patch that differs per robot and per frame, so no two robots
+    send the same frame and every request brings one frame the server has not encoded (it keeps the
+    features of frames it has seen, model/frame_memo.py: the same payload sent again would cost it
+    no backbone work at all)."""
+    t = len(frames)
+    out = []
+    for r in range(robots):
+        docs = []
+        for i in range(n + t - 1):
+            pixels = frames[i % t].copy()
+            pixels[:4, :4] = [r * 37 % 256, i % 256, i // 256 % 256]
+            docs.append(frame_doc(pixels))
+        out.append([window_body(docs[i : i + t]) for i in range(n)])
+    return out
+
+
+def load(ckpt: str, payloads: list[list[bytes]], seconds: float, max_batch: int) -> dict:
+    """One thread per robot posts its payloads in turn, back to back for `seconds` (cycling when they
+    run out); latencies, errors, throughput."""
+    clients = len(payloads)
     latencies, errors, lock = [], [], threading.Lock()
     with served(neon_serve(ckpt, max_batch, queue_size=max(8, clients))) as base:
         url = f"{base}/predict"
         stop_at = time.perf_counter() + seconds
 
-        def hammer():
+        def hammer(mine: list[bytes]):
             with httpx.Client(headers=HEADERS, timeout=60) as c:
+                i = 0
                 while time.perf_counter() < stop_at:
                     t = time.perf_counter()
                     try:
-                        ok = c.post(url, content=payload).status_code == 200
+                        ok = c.post(url, content=mine[i % len(mine)]).status_code == 200
+                        i += 1
                     except httpx.HTTPError:
                         ok = False
                     with lock:
                         (latencies if ok else errors).append(time.perf_counter() - t)
 
-        threads = [threading.Thread(target=hammer) for _ in range(clients)]
+        threads = [threading.Thread(target=hammer, args=(mine,)) for mine in payloads]
         t0 = time.perf_counter()
         for th in threads:
             th.start()
@@ -347,10 +379,10 @@ def main() -> None:
             "floor": ("floor", StdlibClient, payload),
         }
         single, reference = overhead(ckpt, variants, args.rounds, args.overhead_requests, in_process)
-        window = body(frames)
+        windows = robot_windows(frames, args.clients, ROBOT_WINDOWS)
         phases = {
-            "unbatched": load(ckpt, window, args.clients, args.seconds, max_batch=1),
-            "batched": load(ckpt, window, args.clients, args.seconds, max_batch=args.clients),
+            "unbatched": load(ckpt, windows, args.seconds, max_batch=1),
+            "batched": load(ckpt, windows, args.seconds, max_batch=args.clients),
         }
 
     report = {
@@ -380,7 +412,7 @@ def main() -> None:
         )
     for phase, r in phases.items():
         print(
-            f"{phase:9} {args.clients} clients x {r['seconds']} s (4-frame windows, httpx): {r['requests']} "
+            f"{phase:9} {args.clients} clients x {r['seconds']} s (4-frame windows, one new frame each, httpx): {r['requests']} "
             f"requests, {r['errors']} errors, p50 {r['latency_ms_p50']} ms, p99 {r['latency_ms_p99']} ms, "
             f"{r['throughput_rps']} req/s, mean batch {r['mean_batch']}"
         )

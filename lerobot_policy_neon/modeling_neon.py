@@ -21,7 +21,7 @@ from .feature_keys import OBS_AUDIO
 from .model.backbones import has_pretrained_source
 from .model.backbones.base import resize_frames
 from .model.contrast import contrast_hinge, wrong_instructions
-from .model.frame_window import EncodedFrameWindow, FrameWindow
+from .model.frame_window import FrameWindow
 from .model.network import SAVED_PROCESSOR_DIR, NeonNetwork, family
 
 TASK = "task"
@@ -67,8 +67,8 @@ class NeonPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         self._action_queue: deque[Tensor] = deque(maxlen=self.config.n_action_steps)
-        window = EncodedFrameWindow if self.model.streams_frames else FrameWindow
-        self._frames = window(self.config.n_obs_frames, self.config.frame_stride)
+        self._frames = FrameWindow(self.config.n_obs_frames, self.config.frame_stride)
+        self.model.frame_memo.clear()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
         memory, mask, cond = self.decoder_inputs(batch)
@@ -154,15 +154,11 @@ class NeonPolicy(PreTrainedPolicy):
         return self.model.from_backbone_parts(parts, state, self._audio(batch), batch)
 
     def _from_frames(self, frames, state, text, batch) -> tuple[Tensor, Tensor, Tensor]:
-        """`frames` None: the live window's frames, each encoded once (streaming)."""
         audio = self._audio(batch)
         if self.config.use_audio and audio is None and "audio" in self.config.required_modalities:
             raise KeyError(
                 f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
             )
-        if frames is None:
-            features = self._frames.features(self.model.encode_frames)
-            return self.model.from_frame_features(features, state, text, audio, batch)
         return self.model.from_frames(frames, state, text, audio, batch)
 
     # ----------------------------------------------------------------- inputs
@@ -179,9 +175,11 @@ class NeonPolicy(PreTrainedPolicy):
         state, text = self._state_and_text(batch)
         frames = [resize_frames(batch[k], cfg.image_size) for k in cfg.cameras]
         if live:
-            self._frames.append(torch.stack(frames, dim=1))  # (B, V, C, H, W)
-            if self.model.streams_frames:
-                return None, state, text  # the window keeps the frames and, once encoded, their features
+            frame = torch.stack(frames, dim=1)  # (B, V, C, H, W)
+            newest = self._frames.newest()
+            if newest is not None and newest.shape != frame.shape:  # another batch size or camera set
+                self._frames.reset()
+            self._frames.append(frame)
             frames = torch.stack(self._frames.picked(), dim=1)  # (B, T, V, C, H, W)
         else:
             frames = torch.stack([f if f.ndim == 5 else f[:, None] for f in frames], dim=2)

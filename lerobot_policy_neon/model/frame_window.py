@@ -24,6 +24,9 @@ class FrameWindow:
         else:
             self._frames.append(frame)
 
+    def newest(self):
+        return self._frames[-1] if self._frames else None
+
     def picked(self) -> list:
         return list(self._frames)[:: -self.stride][::-1]
 
@@ -36,34 +39,3 @@ class FrameWindow:
 
         self.append(frame)
         return torch.stack(self.picked(), dim=1)
-
-
-class _Frame:
-    __slots__ = ("frame", "features")
-
-    def __init__(self, frame):
-        self.frame, self.features = frame, None
-
-
-class EncodedFrameWindow(FrameWindow):
-    """A live frame window that keeps each frame's backbone features (streaming encoding): when a
-    window is read, only frames never encoded go through `encode`, once, in one batch. For backbones
-    whose features of a frame do not depend on the rest of the window (`per_frame`). A frame of
-    another shape than the window's (batch size, cameras, size) starts a new window."""
-
-    def append(self, frame) -> None:
-        if self._frames and self._frames[-1].frame.shape != frame.shape:
-            self.reset()
-        super().append(_Frame(frame))
-
-    def features(self, encode):
-        """encode: (N, ...) frames -> (N, ...) features. Returns (B, n_frames, ...) features."""
-        import torch
-
-        picked = self.picked()
-        todo = list({id(f): f for f in picked if f.features is None}.values())
-        if todo:
-            feats = encode(torch.cat([f.frame for f in todo]))
-            for f, part in zip(todo, feats.split([len(f.frame) for f in todo]), strict=True):
-                f.features = part
-        return torch.stack([f.features for f in picked], dim=1)

@@ -17,6 +17,7 @@ from ..configuration_neon import NeonConfig
 from .audio_encoder import WhisperAudioEncoder
 from .backbones import build_backbone, detect_family, has_pretrained_source
 from .flow import FlowHead
+from .frame_memo import FrameFeatureMemo
 from .fusion import LanguageFusion
 from .golf import GolfHead
 from .layers import MLPEncoder
@@ -63,6 +64,7 @@ class NeonNetwork(nn.Module):
         self.modalities = ModalityTokens(config, d)
         self.head = build_head(config)
         self._text_cache: dict[tuple[str, ...], tuple[Tensor, Tensor]] = {}
+        self.frame_memo = FrameFeatureMemo()
 
     @property
     def device(self) -> torch.device:
@@ -81,11 +83,9 @@ class NeonNetwork(nn.Module):
             self.backbone = build_backbone(self.config, saved_processor_dir(self.config))
             self.backbone.to(self.device)
 
-    @torch.no_grad()
-    def encode_frames(self, frames: Tensor) -> Tensor:
-        """(B, V, C, H, W) frames -> (B, V, n, C_img) per-frame features (streaming families)."""
-        self._ensure_backbone()
-        return self.backbone.encode_frames(frames)
+    def train(self, mode: bool = True) -> NeonNetwork:
+        self.frame_memo.clear()  # features are kept for inference only; weights may change in training
+        return super().train(mode)
 
     @torch.no_grad()
     def _text_states(self, text: list[str]) -> tuple[Tensor, Tensor]:
@@ -96,14 +96,6 @@ class NeonNetwork(nn.Module):
                 self._text_cache.clear()
             cached = self._text_cache[key] = self.backbone.embed_text(text)
         return cached
-
-    def from_frame_features(
-        self, features: Tensor, state: Tensor, text: list[str], audio: Tensor | None, batch: dict
-    ) -> tuple[Tensor, Tensor, Tensor]:
-        """(B, T, V, n, C_img) kept per-frame features -> the head's memory, mask and conditioning,
-        exactly as `from_frames` computes them from the same frames."""
-        parts = self.backbone.assemble(features, *self._text_states(text))
-        return self.from_backbone_parts(parts, state, audio, batch)
 
     def from_backbone_parts(
         self, parts: tuple[Tensor, ...], state: Tensor, audio: Tensor | None, batch: dict
@@ -117,9 +109,14 @@ class NeonNetwork(nn.Module):
     def from_frames(
         self, frames: Tensor, state: Tensor, text: list[str], audio: Tensor | None, batch: dict
     ) -> tuple[Tensor, Tensor, Tensor]:
-        """(B, T, V, C, H, W) frames and the instructions through the backbone, then as above."""
+        """(B, T, V, C, H, W) frames and the instructions through the backbone, then as above. In
+        inference, streaming families encode only frames they have not seen (model/frame_memo.py)."""
         self._ensure_backbone()
-        if self.separates_text:
+        if self.streams_frames and not self.training:
+            with torch.no_grad():
+                features = self.frame_memo.features(frames, self.backbone.encode_frames)
+                parts = self.backbone.assemble(features, *self._text_states(text))
+        elif self.separates_text:
             parts = self.backbone.split(frames, text)
         else:
             parts = self.backbone(frames, text, audio if self.native_audio else None)

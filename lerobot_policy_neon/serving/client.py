@@ -30,6 +30,16 @@ log = logging.getLogger("neon.client")
 SCHEDULES = ("linear", "exp", "step", "rtc")
 
 
+class _WindowFrame:
+    """A frame of the client's window and its wire encoding, made once on first send: each frame is
+    sent in n_obs_frames requests (the server, in turn, encodes it through the backbone once)."""
+
+    __slots__ = ("image", "doc")
+
+    def __init__(self, image: np.ndarray):
+        self.image, self.doc = image, None
+
+
 @dataclass
 class Chunk:
     actions: np.ndarray  # (H, A), physical units
@@ -111,7 +121,7 @@ class NeonClient:
                     key = cam if cam in self._windows else f"observation.images.{cam}"
                     if key not in self._windows:
                         raise KeyError(f"camera {cam!r} is not one of the policy's {list(self._windows)}")
-                    self._windows[key].append(frame)
+                    self._windows[key].append(_WindowFrame(frame))
             self._obs = {
                 "t": t,
                 "state": np.asarray(state, dtype=np.float64).tolist(),
@@ -154,7 +164,7 @@ class NeonClient:
                 key = cam if cam in self._windows else f"observation.images.{cam}"
                 if key not in self._windows:
                     raise KeyError(f"camera {cam!r} is not one of the policy's {list(self._windows)}")
-                self._windows[key].append(frame)
+                self._windows[key].append(_WindowFrame(frame))
             window = {c: w.picked() for c, w in self._windows.items()}
         body = {
             "task": self.task if task is None else task,
@@ -221,8 +231,10 @@ class NeonClient:
         delay = min(int(math.ceil(latency * self.policy_fps)), len(rest) - 1)
         return {"prefix": rest.tolist(), "inference_delay": max(delay, 0)}
 
-    def _frame_doc(self, frame: np.ndarray) -> dict:
-        return encode_frame(frame, self.encoding)
+    def _frame_doc(self, frame: _WindowFrame) -> dict:
+        if frame.doc is None:
+            frame.doc = encode_frame(frame.image, self.encoding)
+        return frame.doc
 
     def _post(self, path: str, body: dict) -> dict | None:
         try:

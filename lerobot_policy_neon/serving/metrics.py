@@ -1,7 +1,8 @@
 """Prometheus series of `neon serve`, with prometheus-client (scraped at GET /metrics).
 
 Per server: requests by path and status, errors (4xx/5xx), the /predict latency histogram and the
-model's forwards by batch size (counted by the MicroBatcher, read at scrape time). Safety-layer
+model's forwards by batch size (counted by the MicroBatcher, read at scrape time), camera frames
+encoded and reused (streaming encoding, read from the policy's frame memo). Safety-layer
 interventions are counted in the process's default registry by kind (`g1/safety.py`), so a
 robot-side process that runs `NeonClient` + `SafetyLayer` exposes them with
 `prometheus_client.start_http_server(port)`, and a server that shares a process with its client
@@ -30,8 +31,24 @@ class _BatchSizes:
         yield family
 
 
+class _FrameReuse:
+    """Exports the policy's frame memo (model/frame_memo.py): camera frames encoded by the backbone,
+    and frames whose features were reused from an earlier request (streaming encoding)."""
+
+    def __init__(self, memo):
+        self.memo = memo
+
+    def collect(self):
+        family = CounterMetricFamily(
+            "neon_frames", "Camera frames by how their backbone features were got", labels=["how"]
+        )
+        family.add_metric(["encoded"], self.memo.encoded)
+        family.add_metric(["reused"], self.memo.reused)
+        yield family
+
+
 class ServerMetrics:
-    def __init__(self, batch_sizes: dict[int, int]):
+    def __init__(self, batch_sizes: dict[int, int], frame_memo=None):
         self.registry = CollectorRegistry()
         self.requests = Counter(
             "neon_requests", "HTTP requests by path and status", ["path", "status"], registry=self.registry
@@ -44,6 +61,8 @@ class ServerMetrics:
             registry=self.registry,
         )
         self.registry.register(_BatchSizes(batch_sizes))
+        if frame_memo is not None:
+            self.registry.register(_FrameReuse(frame_memo))
 
     def observe(self, path: str, status: int, seconds: float | None) -> None:
         self.requests.labels(path=path, status=str(status)).inc()

@@ -207,7 +207,8 @@ def build_app(
     view_thread = ThreadPoolExecutor(1, thread_name_prefix="neon-live-view") if view is not None else None
     cfg = worker.policy.config
     windows = SessionWindows(worker.cameras, cfg.n_obs_frames, cfg.frame_stride)
-    metrics = ServerMetrics(model.batch_sizes)
+    net = worker.policy.model
+    metrics = ServerMetrics(model.batch_sizes, net.frame_memo if net.streams_frames else None)
     slots = asyncio.Semaphore(queue_size)
     started = time.perf_counter()
 

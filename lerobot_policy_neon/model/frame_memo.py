@@ -1,0 +1,63 @@
+"""Streaming encoding by content: backbone features of recently seen frames, keyed by a digest of the
+frame's bytes, so a frame that arrives again in a later window is not encoded again.
+
+Each window of T frames shares T-1 frames with the previous one, whoever sends it: the policy's own
+live window (`select_action`), a `neon serve` session, a `NeonClient` that sends its whole window, or
+a micro-batch of several callers. Keying by content serves them all with no bookkeeping at the
+callers, and nothing stale can be returned: a reset camera, another camera or another size yields
+other bytes, hence other keys. For backbones whose features of a frame do not depend on the rest of
+the window (the CNN family; see `NeonNetwork.streams_frames`)."""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+DEFAULT_CAPACITY = 256  # frames; 64 four-frame windows (MobileNetV2 at 224 px: 250 kB each, 64 MB)
+
+
+def frame_key(frame: Tensor) -> tuple:
+    """(dtype, shape, SHA-256 of the bytes) of one frame (about 0.3 ms for 224x224 float32 here)."""
+    data = frame.detach().contiguous().cpu()
+    return data.dtype, tuple(data.shape), hashlib.sha256(data.view(torch.uint8).numpy()).digest()
+
+
+class FrameFeatureMemo:
+    """Least-recently-used features of at most `capacity` frames. `encoded` and `reused` count frames
+    (a Prometheus view of them is in serving/metrics.py)."""
+
+    def __init__(self, capacity: int = DEFAULT_CAPACITY):
+        self.capacity = capacity
+        self._kept: OrderedDict[tuple, Tensor] = OrderedDict()
+        self.encoded = self.reused = 0
+
+    def __len__(self) -> int:
+        return len(self._kept)
+
+    def clear(self) -> None:
+        self._kept.clear()
+
+    def features(self, frames: Tensor, encode: Callable[[Tensor], Tensor]) -> Tensor:
+        """frames (B, T, V, C, H, W); encode: (N, 1, C, H, W) -> (N, 1, n, C_img).
+        Returns (B, T, V, n, C_img); only frames not kept go through `encode`, in one batch."""
+        lead = frames.shape[:3]
+        flat = frames.reshape(-1, *frames.shape[3:])
+        keys = [frame_key(f) for f in flat]
+        have = {k: self._kept[k] for k in keys if k in self._kept}
+        todo = {k: i for i, k in enumerate(keys) if k not in have}  # first occurrence of each new frame
+        if todo:
+            new = encode(flat[list(todo.values())][:, None])[:, 0]
+            have.update(zip(todo, new, strict=True))
+        self.encoded += len(todo)
+        self.reused += len(keys) - len(todo)
+        for k in keys:  # this call's frames become the most recently used
+            self._kept[k] = have[k]
+            self._kept.move_to_end(k)
+        while len(self._kept) > self.capacity:
+            self._kept.popitem(last=False)
+        out = torch.stack([have[k] for k in keys])
+        return out.reshape(*lead, *out.shape[1:])
