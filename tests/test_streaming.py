@@ -106,6 +106,18 @@ def test_training_mode_forgets_the_kept_features():
     assert len(policy.model.frame_memo) == 0
 
 
+def test_new_weights_loaded_in_eval_mode_forget_the_kept_features():
+    policy, other = _policy(), _policy()
+    torch.manual_seed(1)
+    for p in other.model.token_proj.parameters():
+        p.data.normal_()
+    frame = _frames(1)[0]
+    _step(policy, frame)
+    policy.load_state_dict(other.state_dict())  # still in eval mode: the kept projections are stale
+    other.model.frame_memo.clear()
+    torch.testing.assert_close(_step(policy, frame), _step(other, frame))
+
+
 def test_select_action_streams_too():
     policy = _policy()
     calls = _count_encodes(policy)

@@ -1,5 +1,6 @@
-"""Streaming encoding by content: backbone features of recently seen frames, keyed by a digest of the
-frame's bytes, so a frame that arrives again in a later window is not encoded again.
+"""Streaming encoding by content: per-frame features of recently seen frames (for the CNN family, its
+backbone features times the token projection's image columns, `NeonNetwork._streamed_tokens`), keyed
+by a digest of the frame's bytes, so a frame that arrives again in a later window is not encoded again.
 
 Each window of T frames shares T-1 frames with the previous one, whoever sends it: the policy's own
 live window (`select_action`), a `neon serve` session, a `NeonClient` that sends its whole window, or
@@ -17,7 +18,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-DEFAULT_CAPACITY = 256  # frames; 64 four-frame windows (MobileNetV2 at 224 px: 250 kB each, 64 MB)
+DEFAULT_CAPACITY = 256  # frames: 64 four-frame windows (the CPU preset at 224 px: 100 kB each, 26 MB)
 
 
 def frame_key(frame: Tensor) -> tuple:
@@ -33,6 +34,7 @@ class FrameFeatureMemo:
     def __init__(self, capacity: int = DEFAULT_CAPACITY):
         self.capacity = capacity
         self._kept: OrderedDict[tuple, Tensor] = OrderedDict()
+        self._version = None
         self.encoded = self.reused = 0
 
     def __len__(self) -> int:
@@ -41,9 +43,15 @@ class FrameFeatureMemo:
     def clear(self) -> None:
         self._kept.clear()
 
+    def keep_for(self, version) -> None:
+        """Forget everything when `version` (of the weights that made the features) changed."""
+        if self._version != version:
+            self.clear()
+            self._version = version
+
     def features(self, frames: Tensor, encode: Callable[[Tensor], Tensor]) -> Tensor:
-        """frames (B, T, V, C, H, W); encode: (N, 1, C, H, W) -> (N, 1, n, C_img).
-        Returns (B, T, V, n, C_img); only frames not kept go through `encode`, in one batch."""
+        """frames (B, T, V, C, H, W); encode: (N, 1, C, H, W) -> (N, 1, n, c) per-frame features.
+        Returns (B, T, V, n, c); only frames not kept go through `encode`, in one batch."""
         lead = frames.shape[:3]
         flat = frames.reshape(-1, *frames.shape[3:])
         keys = [frame_key(f) for f in flat]

@@ -16,6 +16,7 @@ from torch import Tensor, nn
 from ..configuration_neon import NeonConfig
 from .audio_encoder import WhisperAudioEncoder
 from .backbones import build_backbone, detect_family, has_pretrained_source
+from .backbones.torchvision_cnn import text_hidden
 from .flow import FlowHead
 from .frame_memo import FrameFeatureMemo
 from .fusion import LanguageFusion
@@ -102,6 +103,17 @@ class NeonNetwork(nn.Module):
     ) -> tuple[Tensor, Tensor, Tensor]:
         """Backbone (or cached) tokens -> the head's memory, mask and conditioning."""
         memory, mask, words = self.fuse(*(p.to(self.device) for p in parts))
+        return self._with_the_rest(memory, mask, words, state, audio, batch)
+
+    def _with_the_rest(
+        self,
+        memory: Tensor,
+        mask: Tensor,
+        words: Tensor | None,
+        state: Tensor,
+        audio: Tensor | None,
+        batch: dict,
+    ) -> tuple[Tensor, Tensor, Tensor]:
         memory, mask = self.add_audio(memory, mask, audio)
         memory, mask = self.add_modalities(memory, mask, batch)
         return memory, mask, self.cond(state, words)
@@ -113,10 +125,9 @@ class NeonNetwork(nn.Module):
         inference, streaming families encode only frames they have not seen (model/frame_memo.py)."""
         self._ensure_backbone()
         if self.streams_frames and not self.training:
-            with torch.no_grad():
-                features = self.frame_memo.features(frames, self.backbone.encode_frames)
-                parts = self.backbone.assemble(features, *self._text_states(text))
-        elif self.separates_text:
+            memory, mask, words = self._streamed_tokens(frames, text)
+            return self._with_the_rest(memory, mask, words, state, audio, batch)
+        if self.separates_text:
             parts = self.backbone.split(frames, text)
         else:
             parts = self.backbone(frames, text, audio if self.native_audio else None)
@@ -133,6 +144,28 @@ class NeonNetwork(nn.Module):
         cond = self.proprio(state)
         return cond if words is None else cond + words
 
+    @torch.no_grad()
+    def _streamed_tokens(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor | None]:
+        """`fuse` of the backbone's tokens for these frames, where each frame's share of the token
+        projection (its features times the image columns of the weight) is kept with it in the frame
+        memo: a frame seen before costs neither the backbone nor its part of the projection."""
+        linear, norm = self.token_proj
+        self.frame_memo.keep_for(self._weights_version())
+        kept = self.frame_memo.features(
+            frames, lambda f: self.backbone.project_frames(self.backbone.encode_frames(f).float(), linear)
+        )
+        img = norm(self.backbone.projected_image_tokens(kept, linear))
+        states, txt_mask = self._text_states(text)
+        txt = self.token_proj(text_hidden(states.float(), self.backbone.c_img))
+        img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
+        return self._fused(img, img_mask, txt, txt_mask.to(img.device))
+
+    def _weights_version(self) -> int:
+        """Changes whenever the backbone or the projection is written in place (load_state_dict)."""
+        return sum(p._version for p in self.backbone.parameters()) + sum(
+            p._version for p in self.token_proj.parameters()
+        )
+
     def fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
         """Backbone output -> decoder memory, mask and the words' addition to the conditioning:
         (tokens, mask) projected; or (image tokens, mask, word tokens, mask) projected, fused
@@ -140,7 +173,12 @@ class NeonNetwork(nn.Module):
         if len(parts) == 2:
             return self.token_proj(parts[0].float()), parts[1], None
         img, img_mask, txt, txt_mask = parts
-        img, txt = self.token_proj(img.float()), self.token_proj(txt.float())
+        return self._fused(self.token_proj(img.float()), img_mask, self.token_proj(txt.float()), txt_mask)
+
+    def _fused(
+        self, img: Tensor, img_mask: Tensor, txt: Tensor, txt_mask: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """Projected image and word tokens -> language fusion (model/fusion.py), then side by side."""
         img, words = self.fusion(img, txt, txt_mask)
         return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1), words
 

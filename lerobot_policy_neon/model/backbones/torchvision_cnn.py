@@ -115,10 +115,23 @@ class TorchvisionBackbone(Backbone):
         pos = position_code(t, v, side, n // side, img.device).to(img.dtype).expand(b, -1, -1)
         c_text = text_states.shape[-1]
         img_tokens = torch.cat([img, pos, img.new_zeros(b, img.shape[1], c_text)], dim=-1)
-        txt = text_states.to(img.dtype)
-        txt_tokens = torch.cat([img.new_zeros(*txt.shape[:2], c_img + POS_DIM), txt], dim=-1)
+        txt_tokens = text_hidden(text_states.to(img.dtype), c_img)
         img_mask = torch.ones(img_tokens.shape[:2], dtype=torch.bool, device=img.device)
         return img_tokens, img_mask, txt_tokens, text_mask.to(img.device)
+
+    def project_frames(self, frame_feats: Tensor, linear: nn.Linear) -> Tensor:
+        """Per-frame features (..., n, C_img) times the image columns of `linear`'s weight: the part of
+        `linear` over `assemble`'s image tokens that depends on the frame alone (kept per frame)."""
+        return frame_feats @ linear.weight[:, : self.c_img].T
+
+    def projected_image_tokens(self, projected: Tensor, linear: nn.Linear) -> Tensor:
+        """(B, T, V, n, d) `project_frames` outputs -> `linear` over `assemble`'s image tokens
+        (B, T*V*n, d): the position columns and the bias are added here."""
+        b, t, v, n, d = projected.shape
+        side = round(n**0.5)
+        pos = position_code(t, v, side, n // side, projected.device).to(projected.dtype)
+        w_pos = linear.weight[:, self.c_img : self.c_img + POS_DIM]
+        return projected.reshape(b, t * v * n, d) + (pos @ w_pos.T + linear.bias)
 
     def encode_split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         b, t = frames.shape[:2]
@@ -128,6 +141,11 @@ class TorchvisionBackbone(Backbone):
     def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         img, img_mask, txt, txt_mask = self.encode_split(frames, text)
         return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
+
+
+def text_hidden(text_states: Tensor, c_img: int) -> Tensor:
+    """Instruction states (B, L, C_text) in the shared hidden layout (zeros over image and position)."""
+    return torch.cat([text_states.new_zeros(*text_states.shape[:2], c_img + POS_DIM), text_states], dim=-1)
 
 
 def position_code(t: int, v: int, h: int, w: int, device) -> Tensor:
