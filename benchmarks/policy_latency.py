@@ -1,7 +1,7 @@
 """Trainable parameters, checkpoint size, decoder-only and full predict_action_chunk latency,
 with and without streaming encoding.
 
-    python benchmarks/policy_latency.py [--runs 20] [--image-size 224]
+    python benchmarks/policy_latency.py [--runs 20] [--image-size 224] [--compile]
 
 Presets: the CPU preset (frozen MobileNetV2 + MiniLM, needs their weights in TORCH_HOME /
 HF_HUB_CACHE) and the tiny Qwen2.5-VL twin. Medians over runs, batch 1 and 8, one camera x 4 frames.
@@ -11,12 +11,14 @@ reuse their features; "window resent": a whole window per call whose three older
 previous call (what `neon serve` sessions and NeonClient send), found again by content
 (model/frame_memo.py). Streaming is for the CNN family; the video language models re-encode the clip
 (see model/network.py). The golf decoder's
-FLOPs are counted by torch's FlopCounterMode. The last line is one JSON object with the headline figures.
+FLOPs are counted by torch's FlopCounterMode; with --compile the same decoder is also timed with
+`--policy.compile_head=true` (torch.compile, static shapes; compile time printed apart). The last line is one JSON object with the headline figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import statistics
 import tempfile
@@ -43,7 +45,7 @@ def median_ms(fn, runs: int) -> float:
     return statistics.median(times)
 
 
-def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
+def bench(name: str, backbone: str, image_size: int, runs: int, compile_head: bool = False) -> dict:
     inp = {
         CAM: PolicyFeature(FeatureType.VISUAL, (3, image_size, image_size)),
         "observation.state": PolicyFeature(FeatureType.STATE, (17,)),
@@ -85,9 +87,29 @@ def bench(name: str, backbone: str, image_size: int, runs: int) -> dict:
                 with FlopCounterMode(display=False) as flops:
                     policy.model.head.sample(memory, mask, cond)
                 row["decoder_gflop"] = round(flops.get_total_flops() / 1e9, 3)
+                if compile_head:
+                    row.update(_compiled_decoder(cfg, policy, memory, mask, cond, runs))
                 row["streamed_chunk_ms_b1"] = _streamed_ms(policy, batch, image_size, runs)
                 row["resent_window_chunk_ms_b1"] = _resent_window_ms(policy, batch, image_size, runs)
     return row
+
+
+def _compiled_decoder(cfg: NeonConfig, policy, memory, mask, cond, runs: int) -> dict:
+    """The same decoder weights with compile_head=True: its first call (compiling) and its median."""
+    compiled = NeonPolicy(dataclasses.replace(cfg, compile_head=True)).eval()
+    compiled.model.head.load_state_dict(policy.model.head.state_dict())
+    t0 = time.perf_counter()
+    compiled.model.head.sample(memory, mask, cond)
+    first_s = time.perf_counter() - t0
+    diff = (
+        compiled.model.head.sample(memory, mask, cond) - policy.model.head.sample(memory, mask, cond)
+    ).abs()
+    ms = median_ms(lambda: compiled.model.head.sample(memory, mask, cond), runs)
+    return {
+        "decoder_compiled_ms_b1": round(ms, 3),
+        "compile_s": round(first_s, 1),
+        "compiled_max_abs_diff": float(diff.max()),
+    }
 
 
 def _full_window(policy, batch: dict):
@@ -125,10 +147,13 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--image-size", type=int, default=224)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--compile", action="store_true", help="also time the torch.compile'd golf decoder")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     rows = [
-        bench("cpu (MobileNetV2 + MiniLM)", "torchvision:mobilenet_v2", args.image_size, args.runs),
+        bench(
+            "cpu (MobileNetV2 + MiniLM)", "torchvision:mobilenet_v2", args.image_size, args.runs, args.compile
+        ),
         bench("tiny Qwen2.5-VL twin", "tiny:qwen2_5_vl", args.image_size, args.runs),
     ]
     cols = [
@@ -147,6 +172,11 @@ def main() -> None:
     for r in rows:
         print(" | ".join(str(r[c]) for c in cols))
     cpu, tiny = rows
+    if args.compile:
+        print(
+            f"golf decoder b1, torch.compile: {cpu['decoder_compiled_ms_b1']} ms (eager {cpu['decoder_ms_b1']} ms; "
+            f"first call {cpu['compile_s']} s; max |diff| {cpu['compiled_max_abs_diff']:.1e})"
+        )
     print(
         json.dumps(
             {
@@ -162,6 +192,7 @@ def main() -> None:
                 "resent_window_chunk_ms_p50": cpu["resent_window_chunk_ms_b1"],
                 "golf_decoder_ms_p50": cpu["decoder_ms_b1"],
                 "golf_decoder_gflop": cpu["decoder_gflop"],
+                **({"golf_decoder_compiled_ms_p50": cpu["decoder_compiled_ms_b1"]} if args.compile else {}),
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b8": tiny["predict_chunk_ms_b8"],
                 "image_size": args.image_size,

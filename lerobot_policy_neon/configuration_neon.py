@@ -112,6 +112,9 @@ class NeonConfig(PreTrainedConfig):
     flow_steps: int = 4
     flow_time_beta: tuple[float, float] = (1.5, 1.0)
     noise_seed: int | None = None  # None: fresh noise per chunk; an int: the same noise every chunk
+    # torch.compile the head's per-call network (golf: its forward; flow: its velocity field) with
+    # static shapes: the first call per batch size compiles (seconds; a C++ compiler on CPU).
+    compile_head: bool = False
     # Real-time chunking (LeRobot's RTCConfig; `lerobot-rollout --inference.type=rtc` sets it).
     rtc_config: RTCConfig | None = None
 

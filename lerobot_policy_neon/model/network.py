@@ -64,6 +64,9 @@ class NeonNetwork(nn.Module):
             self.audio_absent = nn.Parameter(torch.zeros(self.audio_encoder.n_out, d))
         self.modalities = ModalityTokens(config, d)
         self.head = build_head(config)
+        if config.compile_head:  # an instance attribute: the state dict and checkpoints stay the same
+            name = "velocity" if config.head_type == "flow" else "forward"
+            setattr(self.head, name, torch.compile(getattr(self.head, name), dynamic=False))
         self._text_cache: dict[tuple[str, ...], tuple[Tensor, Tensor]] = {}
         self.frame_memo = FrameFeatureMemo()
 
