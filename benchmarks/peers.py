@@ -429,38 +429,27 @@ def run(args) -> dict:
         spend = args.wallclock_s - (cache_s[suite] if table[name].uses_cache else 0.0)
         return max(1, int(spend / pace[name]))
 
-    def cells_of(name: str, suite: str, budget: str, seeds: list[int]) -> list[dict]:
+    def cell(name: str, suite: str, budget: str, seed: int) -> dict:
         steps = steps_for(name, suite, budget)
-        return [
-            run_cell(
-                work / "cells" / suite / name / f"{budget}_s{steps}_seed{seed}.json",
-                table[name],
-                suites[suite],
-                steps,
-                seed,
-                cache_s[suite],
-            )
-            for seed in seeds
-        ]
+        path = work / "cells" / suite / name / f"{budget}_s{steps}_seed{seed}.json"
+        return run_cell(path, table[name], suites[suite], steps, seed, cache_s[suite])
 
-    # ACT's learning rate: each value of the sweep on the headline suite (first budget, first seed);
-    # the best goes on as "act".
-    sweep = (
-        {
-            act(lr).name: summarise(cells_of(act(lr).name, headline, args.budgets[0], [TRAIN_SEED]))
-            for lr in args.act_lrs
-        }
-        if "act" in args.methods
-        else {}
-    )
+    # Seed-major order, so a partial run has comparable cells: first every method and every value of
+    # ACT's learning-rate sweep on the headline suite (first budget, first seed); the best ACT goes on
+    # as "act"; then the other seeds, the other budget, the other suites.
+    others = [m for m in args.methods if m != "act"]
+    swept = [act(lr).name for lr in args.act_lrs] if "act" in args.methods else []
+    first = {n: cell(n, headline, args.budgets[0], TRAIN_SEED) for n in others + swept}
+    sweep = {n: summarise([first[n]]) for n in swept}
     best_act = max(sweep, key=lambda n: sweep[n]["success"]) if sweep else None
-    final = [m for m in args.methods if m != "act"] + ([best_act] if best_act else [])
+    final = others + ([best_act] if best_act else [])
     results: dict = {b: {} for b in args.budgets}
     for s in args.suites:
         seeds = [TRAIN_SEED + i for i in range(args.headline_seeds if s == headline else 1)]
         for budget in args.budgets if s == headline else args.budgets[:1]:
+            by_seed = [{n: cell(n, s, budget, seed) for n in final} for seed in seeds]
             for name in final:
-                row = summarise(cells_of(name, s, budget, seeds))
+                row = summarise([cells[name] for cells in by_seed])
                 results[budget].setdefault(s, {})["act" if name == best_act else name] = row
     baselines = {s: suites[s].baselines() for s in args.suites}
     who = {
