@@ -118,6 +118,18 @@ def test_new_weights_loaded_in_eval_mode_forget_the_kept_features():
     torch.testing.assert_close(_step(policy, frame), _step(other, frame))
 
 
+def test_weights_made_under_inference_mode_stream_too():
+    """lerobot-eval runs the policy under torch.inference_mode: a backbone built there (a policy
+    trained from the feature cache builds it on its first live frames) has inference-tensor weights."""
+    with torch.inference_mode():
+        policy = _policy()
+        calls = _count_encodes(policy)
+        policy.reset()
+        for f in _frames(3):
+            _step(policy, f)
+    assert calls == [1, 1, 1]
+
+
 def test_select_action_streams_too():
     policy = _policy()
     calls = _count_encodes(policy)

@@ -164,10 +164,11 @@ class NeonNetwork(nn.Module):
         return self._fused(img, img_mask, txt, txt_mask.to(img.device))
 
     def _weights_version(self) -> int:
-        """Changes whenever the backbone or the projection is written in place (load_state_dict)."""
-        return sum(p._version for p in self.backbone.parameters()) + sum(
-            p._version for p in self.token_proj.parameters()
-        )
+        """Changes whenever the backbone or the projection is written in place (load_state_dict).
+        Weights made under torch.inference_mode (a backbone built on the first live frames inside
+        lerobot-eval) have no version counter; they cannot be written outside inference mode."""
+        params = [*self.backbone.parameters(), *self.token_proj.parameters()]
+        return sum(p._version for p in params if not p.is_inference())
 
     def fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
         """Backbone output -> decoder memory, mask and the words' addition to the conditioning:
