@@ -405,15 +405,21 @@ def run(args) -> dict:
     work = args.work.resolve()
     work.mkdir(parents=True, exist_ok=True)
     table = methods(_tiny_smolvlm(work), args.act_lrs)
-    chosen = [m for m in args.methods if m != "act"] + [act(lr).name for lr in args.act_lrs] * (
-        "act" in args.methods
-    )
+    others = [m for m in args.methods if m != "act"]
+    swept = [act(lr).name for lr in args.act_lrs] if "act" in args.methods else []
     suites = {s: Suite(s, args, work) for s in args.suites}
     headline = args.suites[0]
-    cache_s = {s: suite.prepare() for s, suite in suites.items()}
+    cache_s: dict[str, float] = {}  # each suite is recorded and cached when first needed
+
+    def prepared(suite: str) -> float:
+        if suite not in cache_s:
+            cache_s[suite] = suites[suite].prepare()
+        return cache_s[suite]
+
+    prepared(headline)
     pace_path = work / "pace.json"  # seconds per step, measured once per method on the first suite
     pace = json.loads(pace_path.read_text()) if pace_path.is_file() else {}
-    for name in chosen if "wallclock" in args.budgets else []:
+    for name in others + swept if "wallclock" in args.budgets else []:
         if name not in pace:
             m, first = table[name], suites[headline]
             out = work / "calibration" / name
@@ -426,19 +432,17 @@ def run(args) -> dict:
     def steps_for(name: str, suite: str, budget: str) -> int:
         if budget == "steps":
             return args.steps
-        spend = args.wallclock_s - (cache_s[suite] if table[name].uses_cache else 0.0)
+        spend = args.wallclock_s - (prepared(suite) if table[name].uses_cache else 0.0)
         return max(1, int(spend / pace[name]))
 
     def cell(name: str, suite: str, budget: str, seed: int) -> dict:
         steps = steps_for(name, suite, budget)
         path = work / "cells" / suite / name / f"{budget}_s{steps}_seed{seed}.json"
-        return run_cell(path, table[name], suites[suite], steps, seed, cache_s[suite])
+        return run_cell(path, table[name], suites[suite], steps, seed, prepared(suite))
 
     # Seed-major order, so a partial run has comparable cells: first every method and every value of
     # ACT's learning-rate sweep on the headline suite (first budget, first seed); the best ACT goes on
     # as "act"; then the other seeds, the other budget, the other suites.
-    others = [m for m in args.methods if m != "act"]
-    swept = [act(lr).name for lr in args.act_lrs] if "act" in args.methods else []
     first = {n: cell(n, headline, args.budgets[0], TRAIN_SEED) for n in others + swept}
     sweep = {n: summarise([first[n]]) for n in swept}
     best_act = max(sweep, key=lambda n: sweep[n]["success"]) if sweep else None
