@@ -6,7 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("strands_robots", reason="strands-robots is the optional [strands] extra")
+pytest.importorskip(
+    "strands_robots",
+    reason="strands-robots is not installed: it is the optional [strands] extra (pip install 'lerobot_policy_neon[strands]'; make test installs it with [dev])",
+)
 
 from serving_helpers import save_tiny_checkpoint  # noqa: E402
 

@@ -16,7 +16,6 @@ from torch import Tensor, nn
 from ..configuration_neon import NeonConfig
 from .audio_encoder import WhisperAudioEncoder
 from .backbones import build_backbone, detect_family, has_pretrained_source
-from .backbones.torchvision_cnn import text_hidden
 from .flow import FlowHead
 from .frame_memo import FrameFeatureMemo
 from .fusion import LanguageFusion
@@ -152,16 +151,13 @@ class NeonNetwork(nn.Module):
         """`fuse` of the backbone's tokens for these frames, where each frame's share of the token
         projection (its features times the image columns of the weight) is kept with it in the frame
         memo: a frame seen before costs neither the backbone nor its part of the projection."""
-        linear, norm = self.token_proj
+        linear = self.token_proj[0]
         self.frame_memo.keep_for(self._weights_version())
         kept = self.frame_memo.features(
             frames, lambda f: self.backbone.project_frames(self.backbone.encode_frames(f).float(), linear)
         )
-        img = norm(self.backbone.projected_image_tokens(kept, linear))
-        states, txt_mask = self._text_states(text)
-        txt = self.token_proj(text_hidden(states.float(), self.backbone.c_img))
-        img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
-        return self._fused(img, img_mask, txt, txt_mask.to(img.device))
+        states, mask = self._text_states(text)
+        return self._fused(*self.backbone.project_assembled(kept, states.float(), mask, self.token_proj))
 
     def _weights_version(self) -> int:
         """Changes whenever the backbone or the projection is written in place (load_state_dict).

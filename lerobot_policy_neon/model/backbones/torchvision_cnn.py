@@ -124,14 +124,21 @@ class TorchvisionBackbone(Backbone):
         `linear` over `assemble`'s image tokens that depends on the frame alone (kept per frame)."""
         return frame_feats @ linear.weight[:, : self.c_img].T
 
-    def projected_image_tokens(self, projected: Tensor, linear: nn.Linear) -> Tensor:
-        """(B, T, V, n, d) `project_frames` outputs -> `linear` over `assemble`'s image tokens
-        (B, T*V*n, d): the position columns and the bias are added here."""
+    def project_assembled(
+        self, projected: Tensor, text_states: Tensor, text_mask: Tensor, token_proj: nn.Sequential
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """`token_proj` (Linear, RMSNorm) over `assemble`'s tokens, from per-frame `project_frames`
+        outputs (B, T, V, n, d): only the position columns, the bias and the norm are applied to the
+        image tokens here; the instruction tokens are projected whole."""
+        linear, norm = token_proj
         b, t, v, n, d = projected.shape
         side = round(n**0.5)
         pos = position_code(t, v, side, n // side, projected.device).to(projected.dtype)
         w_pos = linear.weight[:, self.c_img : self.c_img + POS_DIM]
-        return projected.reshape(b, t * v * n, d) + (pos @ w_pos.T + linear.bias)
+        img = norm(projected.reshape(b, t * v * n, d) + (pos @ w_pos.T + linear.bias))
+        txt = token_proj(text_hidden(text_states.to(img.dtype), self.c_img))
+        img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
+        return img, img_mask, txt, text_mask.to(img.device)
 
     def encode_split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         b, t = frames.shape[:2]
