@@ -1,18 +1,29 @@
-"""DreamGen-style experiment in the sim: do IDM-labelled, physics-filtered synthetic episodes help?
+"""DreamGen-style synthetic data on the task suite, labelled from video alone.
 
-    python benchmarks/synthetic_gain.py [--task push] [--seed-demos 20] [--generated 100] [--steps 1000]
+    python benchmarks/synthetic_gain.py [--seen-task reach_point] [--new-task push_to_disc]
     python benchmarks/synthetic_gain.py --quick     # tiny budget: checks the pipeline end to end
 
-1. K seed expert demos of one task in the default scene (`neon synth generate`, no variations).
-2. M episodes rendered in new variations (table colours, light, camera tilt, object colours,
-   workspace shift, distractors); their actions are withheld from everything below except the
-   oracle arm and the IDM error measurement.
-3. An inverse dynamics model trained on the K seed demos only labels the M episodes.
-4. The physics filter replays the labels in each episode's scene and keeps the ones that pass.
-5. Neon (CPU preset, golf head, from the feature cache) is trained with the same steps on
-   (a) the K demos, (b) K + the accepted IDM-labelled episodes, (c, --oracle) K + all M with their
-   true actions, and evaluated in held-out variations (seeds no dataset used).
-Last line: JSON with the headline figures.
+Data (`neon synth generate`): K seed expert demos of each seed task (the seen task among them) in
+the default scene; M episodes of
+the seen task rendered in new variations (table colours, light, camera tilt, object colours,
+workspace shift, distractors); M episodes of the new task, which no seed demo shows, in the default
+scene (standing in for a world model's dreams of a new verb in a seen scene). The M-episode sets
+are treated as videos: their states and actions are withheld from everything below except the
+oracle lines and the label-error figures.
+
+An inverse dynamics model trained on the K seed demos only labels them from frames alone (it also
+estimates the states the policy will be trained on); the physics filter replays the labels in each
+episode's scene and keeps those that pass. Neon (CPU preset, from the feature cache, the same steps
+per line) is trained on each line's data and rolled out on seeds no dataset used:
+
+- video_only (the seen task, held-out variations): seed only; + the video-labelled synthetic; + the
+  same episodes labelled with their recorded states (upper line); + their true actions (oracle).
+- new_behaviour (the new task, default scenes): seed only (never saw the task); + the
+  video-labelled synthetic of the new task (every `--train-seeds`); + the same labels without the
+  physics filter; + its true actions (oracle).
+
+Every line stands beside the scripted expert, the blind expert and holding still on the same seeds.
+Stages are kept under --work, so a rerun resumes (--fresh starts over). Last line: one JSON object.
 """
 
 from __future__ import annotations
@@ -33,135 +44,315 @@ from lerobot_policy_neon.data.feature_cache import build_feature_cache  # noqa: 
 from lerobot_policy_neon.evaluation.chunked_rollout import rollout_episode  # noqa: E402
 from lerobot_policy_neon.evaluation.heldout import train_from_cache  # noqa: E402
 from lerobot_policy_neon.evaluation.intervals import wilson  # noqa: E402
+from lerobot_policy_neon.evaluation.suite_baselines import make_actor  # noqa: E402
 from lerobot_policy_neon.sim.env import NeonG1Env  # noqa: E402
+from lerobot_policy_neon.sim.rollout import run_episode  # noqa: E402
 from lerobot_policy_neon.synth.generate import generate  # noqa: E402
 from lerobot_policy_neon.synth.idm import label_dataset, train_idm  # noqa: E402
-from lerobot_policy_neon.synth.validate import validate  # noqa: E402
+from lerobot_policy_neon.synth.validate import NothingAccepted, validate  # noqa: E402
 
-SPEC = Path(__file__).resolve().parents[1] / "configs" / "synth" / "push_varied.yaml"
-VARIATIONS = yaml.safe_load(SPEC.read_text())["variations"]  # the shipped spec's variations
-
-
-def _spec(path: Path, name: str, task: str, n: int, seed: int, image: int, variations: dict | None) -> Path:
-    spec = {"name": name, "seed": seed, "image_size": image, "tasks": [{"task": task, "episodes": n}]}
-    if variations:
-        spec["variations"] = variations
-    path.write_text(yaml.safe_dump(spec))
-    return path
+ROOT = Path(__file__).resolve().parents[1]
+VARIATIONS = yaml.safe_load((ROOT / "configs" / "synth" / "push_varied.yaml").read_text())["variations"]
+PRESET = json.loads((ROOT / "configs" / "cpu_demo.json").read_text())["policy"]
+RECIPE = ("n_obs_frames", "drop_n_last_frames", "language_contrast", "scheduler_warmup_steps")
+BASELINES = ("expert", "blind", "still")
 
 
-def _merge(roots: list[Path], out: Path, repo_id: str) -> Path:
-    from lerobot.datasets.aggregate import aggregate_datasets
-
-    repo_ids = [
-        json.loads((r / "meta" / "info.json").read_text()).get("repo_id", f"neon/{r.name}") for r in roots
-    ]
-    aggregate_datasets(repo_ids=repo_ids, aggr_repo_id=repo_id, roots=roots, aggr_root=out)
+def _once(out: Path, make) -> Path:
+    """Run `make(tmp)` unless `out` exists; the result appears at `out` only when complete."""
+    if not out.exists():
+        tmp = out.with_name(f".{out.name}.partial")
+        shutil.rmtree(tmp, ignore_errors=True)
+        make(tmp)
+        tmp.rename(out)
     return out
 
 
-def train_and_eval(name, data: Path, work: Path, args, backbone: str, eval_seeds) -> dict:
-    cache = work / f"cache_{name}"
-    shutil.rmtree(cache, ignore_errors=True)
-    build_feature_cache(
-        NeonConfig(backbone=backbone, image_size=args.image_size, device="cpu"), f"neon/{name}", data, cache
-    )
-    trained = train_from_cache(cache, args.steps, args.batch)
-    env = NeonG1Env(task=args.task, image_size=args.image_size, variations=VARIATIONS)
-    chunk = trained.policy.config.chunk_size
-    with torch.no_grad():
-        wins = sum(
-            rollout_episode(
-                trained.policy, trained.pre, trained.post, env, s, delay=0, horizon=chunk, rtc=False
-            ).success
-            for s in eval_seeds
-        )
-    env.close()
-    n = len(eval_seeds)
-    lo, hi = wilson(wins, n)
-    info = json.loads((data / "meta" / "info.json").read_text())
-    return {
-        "train_episodes": info["total_episodes"],
-        "train_frames": info["total_frames"],
-        "success": wins / n,
-        "ci95": [round(lo, 3), round(hi, 3)],
-        "train_s": round(trained.train_s, 1),
+def _json_once(path: Path, compute) -> dict:
+    if path.exists():
+        return json.loads(path.read_text())
+    result = compute()
+    path.write_text(json.dumps(result, indent=2))
+    return result
+
+
+def _generated(work: Path, name: str, tasks: list[str], n: int, seed: int, args, variations) -> Path:
+    spec = {
+        "name": name,
+        "seed": seed,
+        "image_size": args.image_size,
+        "tasks": [{"task": task, "episodes": n} for task in tasks],
     }
+    if variations:
+        spec["variations"] = variations
+    spec_path = work / f"{name}.yaml"
+    spec_path.write_text(yaml.safe_dump(spec))
+    out = work / name
+    if not out.exists():  # generate resumes its own parts
+        generate(spec_path, out, workers=args.workers)
+    return out
+
+
+def _merge(roots: list[Path], out: Path) -> Path:
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    def make(tmp: Path) -> None:
+        repo_ids = [
+            json.loads((r / "meta" / "info.json").read_text()).get("repo_id", f"neon/{r.name}") for r in roots
+        ]
+        aggregate_datasets(repo_ids=repo_ids, aggr_repo_id=f"neon/{out.name}", roots=roots, aggr_root=tmp)
+
+    return _once(out, make)
+
+
+def _rollouts(task: str, variations, seeds, actor=None, policy=None, image_size: int = 128) -> dict:
+    env = NeonG1Env(task=task, image_size=image_size, variations=variations)
+    with torch.no_grad():
+        if actor is not None:
+            wins = sum(run_episode(env, actor(env), s).success for s in seeds)
+        else:
+            trained = policy
+            chunk = trained.policy.config.chunk_size
+            wins = sum(
+                rollout_episode(
+                    trained.policy, trained.pre, trained.post, env, s, delay=0, horizon=chunk, rtc=False
+                ).success
+                for s in seeds
+            )
+    env.close()
+    lo, hi = wilson(wins, len(seeds))
+    return {
+        "success": wins / len(seeds),
+        "wins": wins,
+        "episodes": len(seeds),
+        "ci95": [round(lo, 3), round(hi, 3)],
+    }
+
+
+def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbone: str, seed: int) -> dict:
+    """Train one policy on `data` and roll it out on every {label: (task, variations, seeds)}."""
+
+    def compute():
+        cache = _once(
+            work / f"cache_{data.name}",
+            lambda tmp: build_feature_cache(
+                NeonConfig(backbone=backbone, image_size=args.image_size, device="cpu"),
+                f"neon/{data.name}",
+                data,
+                tmp,
+            ),
+        )
+        recipe = {k: PRESET[k] for k in RECIPE} | {"scheduler_decay_steps": args.steps}
+        trained = train_from_cache(cache, args.steps, args.batch, seed=seed, **recipe)
+        info = json.loads((data / "meta" / "info.json").read_text())
+        return {
+            "train_episodes": info["total_episodes"],
+            "train_frames": info["total_frames"],
+            "train_s": round(trained.train_s, 1),
+            "seed": seed,
+            **{
+                label: _rollouts(task, var, seeds, policy=trained, image_size=args.image_size)
+                for label, (task, var, seeds) in evals.items()
+            },
+        }
+
+    (work / "results").mkdir(exist_ok=True)
+    return _json_once(work / "results" / f"{name}_s{seed}.json", compute)
+
+
+def _filter(work: Path, name: str) -> dict:
+    """The physics filter's report; `<name>_ok` holds the accepted episodes (absent when none)."""
+    out = work / f"{name}_ok"
+    shutil.rmtree(out, ignore_errors=True)
+    try:
+        report = validate(work / f"{name}_labelled", out)
+    except NothingAccepted as e:
+        report = e.report
+    return {k: report[k] for k in ("episodes", "accepted", "yield", "reasons")}
+
+
+def _with_synthetic(seed_ds: Path, work: Path, name: str) -> Path:
+    """The seed demos plus the accepted synthetic episodes (the seed demos alone when none passed)."""
+    accepted = work / f"{name}_ok"
+    return _merge([seed_ds, accepted], work / f"mix_{name}") if accepted.exists() else seed_ds
+
+
+def _quick(args) -> str:
+    args.seed_demos, args.generated, args.steps, args.idm_steps, args.eval_episodes = 3, 3, 5, 20, 1
+    args.image_size, args.idm_image_size, args.train_seeds = 64, 64, [0]
+    args.seed_tasks = ["reach_point", "push_object"]
+    return "tiny:torchvision"
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--task", default="push")
-    ap.add_argument("--seed-demos", type=int, default=20)
-    ap.add_argument("--generated", type=int, default=100)
-    ap.add_argument("--steps", type=int, default=1000)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seen-task", default="reach_point")
+    ap.add_argument("--new-task", default="push_to_disc")
+    ap.add_argument(
+        "--seed-tasks",
+        nargs="+",
+        default=["reach_point", "touch_object", "push_object", "table_goal"],
+        help="the tasks the seed demos show (the IDM learns from these only)",
+    )
+    ap.add_argument("--seed-demos", type=int, default=40, help="per seed task")
+    ap.add_argument("--idm-image-size", type=int, default=224)
+    ap.add_argument("--generated", type=int, default=100, help="episodes per synthetic set")
+    ap.add_argument("--steps", type=int, default=1500)
     ap.add_argument("--batch", type=int, default=16)
-    ap.add_argument("--idm-steps", type=int, default=1500)
+    ap.add_argument("--idm-steps", type=int, default=2000)
     ap.add_argument("--gap", type=int, default=4)
     ap.add_argument("--eval-episodes", type=int, default=50)
     ap.add_argument("--image-size", type=int, default=128)
+    ap.add_argument(
+        "--train-seeds", type=int, nargs="+", default=[0, 1], help="for the new-behaviour synthetic line"
+    )
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--oracle", action="store_true", help="also train on K + M with the true actions")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--fresh", action="store_true", help="delete --work first")
     ap.add_argument("--work", default="outputs/synthetic_gain")
     args = ap.parse_args()
-    backbone = "torchvision:mobilenet_v2"
-    if args.quick:
-        args.seed_demos, args.generated, args.steps, args.idm_steps, args.eval_episodes = 3, 4, 5, 20, 2
-        args.image_size, backbone = 64, "tiny:torchvision"
+    backbone = _quick(args) if args.quick else "torchvision:mobilenet_v2"
     work = Path(args.work)
-    shutil.rmtree(work, ignore_errors=True)
-    work.mkdir(parents=True)
-    seed_spec = _spec(work / "seed.yaml", "seed", args.task, args.seed_demos, 1, args.image_size, None)
-    gen_spec = _spec(
-        work / "gen.yaml", "generated", args.task, args.generated, 2, args.image_size, VARIATIONS
-    )
-    seed_ds, gen_ds = work / "seed", work / "generated"
-    generate(seed_spec, seed_ds, workers=args.workers)
-    generate(gen_spec, gen_ds, workers=args.workers)
-    idm = train_idm(seed_ds, work / "idm", gap=args.gap, steps=args.idm_steps, pretrained=not args.quick)
-    labelled = label_dataset(work / "idm", gen_ds, work / "generated_idm")
-    report = validate(work / "generated_idm", work / "generated_ok")
-    eval_seeds = list(range(90_000, 90_000 + args.eval_episodes))
-    arms = {
-        "seed_only": seed_ds,
-        "seed_plus_synthetic": _merge([seed_ds, work / "generated_ok"], work / "mix", "neon/mix"),
-    }
-    if args.oracle:
-        arms["seed_plus_generated_true_actions"] = _merge(
-            [seed_ds, gen_ds], work / "mix_oracle", "neon/mix_oracle"
+    if args.fresh:
+        shutil.rmtree(work, ignore_errors=True)
+    work.mkdir(parents=True, exist_ok=True)
+    seen, new = args.seen_task, args.new_task
+
+    if seen not in args.seed_tasks or new in args.seed_tasks:
+        raise SystemExit(
+            f"--seed-tasks {args.seed_tasks} must include --seen-task {seen} and not --new-task {new}"
         )
-    results = {
-        name: train_and_eval(name, data, work, args, backbone, eval_seeds) for name, data in arms.items()
+    seed_ds = _generated(work, "seed", args.seed_tasks, args.seed_demos, 1, args, None)
+    seen_videos = _generated(work, "seen_varied", [seen], args.generated, 2, args, VARIATIONS)
+    new_videos = _generated(work, "new_task", [new], args.generated, 3, args, None)
+    idm = _json_once(
+        work / "idm.json",
+        lambda: train_idm(
+            seed_ds,
+            work / "idm",
+            gap=args.gap,
+            steps=args.idm_steps,
+            pretrained=not args.quick,
+            image_size=args.idm_image_size,
+        ),
+    )
+    labels, filtered = {}, {}
+    for name, videos, use_state in (
+        ("seen_video", seen_videos, False),
+        ("seen_states", seen_videos, True),
+        ("new_video", new_videos, False),
+    ):
+
+        def label(videos=videos, use_state=use_state, name=name):
+            out = work / f"{name}_labelled"
+            shutil.rmtree(out, ignore_errors=True)
+            return label_dataset(work / "idm", videos, out, use_state=use_state)
+
+        labels[name] = _json_once(work / f"{name}_labels.json", label)
+        filtered[name] = _json_once(work / f"{name}_filter.json", lambda name=name: _filter(work, name))
+
+    first = 90_000
+    seen_eval = (seen, VARIATIONS, list(range(first, first + args.eval_episodes)))
+    new_eval = (new, None, list(range(first, first + args.eval_episodes)))
+    train = lambda name, data, evals, seed=0: _train_and_eval(name, data, evals, work, args, backbone, seed)  # noqa: E731
+    seed_only = train("seed_only", seed_ds, {"seen": seen_eval, "new": new_eval})
+    video_only = {
+        "seed_only": seed_only["seen"],
+        "synthetic": train(
+            "seen_video",
+            _with_synthetic(seed_ds, work, "seen_video"),
+            {"seen": seen_eval},
+        )["seen"],
+        "synthetic_with_states": train(
+            "seen_states",
+            _with_synthetic(seed_ds, work, "seen_states"),
+            {"seen": seen_eval},
+        )["seen"],
+        "oracle": train(
+            "seen_oracle", _merge([seed_ds, seen_videos], work / "mix_seen_oracle"), {"seen": seen_eval}
+        )["seen"],
     }
+    new_oracle = train(
+        "new_oracle", _merge([seed_ds, new_videos], work / "mix_new_oracle"), {"new": new_eval}
+    )
+    new_mix = _with_synthetic(seed_ds, work, "new_video")
+    unfiltered = _merge([seed_ds, work / "new_video_labelled"], work / "mix_new_video_unfiltered")
+    new_behaviour = {
+        "seed_only": seed_only["new"],
+        "synthetic": train("new_video", new_mix, {"new": new_eval}, args.train_seeds[0])["new"],
+        "synthetic_unfiltered": train("new_video_unfiltered", unfiltered, {"new": new_eval})["new"],
+        "oracle": new_oracle["new"],
+    }
+    more_seeds = [  # last, so that every line above is measured first
+        train("new_video", new_mix, {"new": new_eval}, seed)["new"] for seed in args.train_seeds[1:]
+    ]
+    synthetic_runs = [new_behaviour["synthetic"], *more_seeds]
+    baselines = {
+        which: _json_once(
+            work / "results" / f"baselines_{which}.json",
+            lambda ev=ev: {
+                kind: _rollouts(ev[0], ev[1], ev[2], actor=lambda env, k=kind: make_actor(k, env))
+                for kind in BASELINES
+            },
+        )
+        for which, ev in (("seen", seen_eval), ("new", new_eval))
+    }
+    _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_runs, baselines)
+
+
+def _pct(r: dict) -> str:
+    return f"{r['success']:4.0%} [{r['ci95'][0]:.0%}-{r['ci95'][1]:.0%}]"
+
+
+def _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_runs, baselines) -> None:
+    n = args.eval_episodes
     print(
-        f"\n{args.task}: K={args.seed_demos} seed demos, M={args.generated} generated, {args.eval_episodes} held-out variation episodes"
+        f"\nK={args.seed_demos} seed demos of each of {args.seed_tasks}; M={args.generated} per synthetic set"
     )
     print(
-        f"IDM action MAE vs withheld truth: {labelled['action_mae_vs_withheld_truth']:.4f} rad (gap {args.gap})"
+        f"IDM: {idm['pairs']} frame pairs from the seed demos, gap {args.gap}, CNN input {args.idm_image_size} px"
     )
     print(
-        f"physics filter yield: {report['yield']:.0%} ({report['accepted']}/{report['episodes']}), reasons {report['reasons']}"
+        "| labels | action MAE per group vs withheld truth | state MAE (video-only) | filter kept | reasons |"
     )
-    print(f"{'arm':34s} {'episodes':>8s} {'success':>8s}  95% CI")
-    for name, r in results.items():
+    print("|---|---|---|---|---|")
+    for name in labels:
+        rep = filtered[name]
         print(
-            f"{name:34s} {r['train_episodes']:8d} {r['success']:8.0%}  [{r['ci95'][0]:.0%}, {r['ci95'][1]:.0%}]"
+            f"| {name} | {labels[name]['action_mae_by_group']} | {labels[name]['state_mae_by_group'] or '-'} "
+            f"| {rep['accepted']}/{rep['episodes']} | {rep['reasons']} |"
         )
-    gain = results["seed_plus_synthetic"]["success"] - results["seed_only"]["success"]
+    for title, lines, base in (
+        (f"video_only: {args.seen_task}, held-out variations", video_only, baselines["seen"]),
+        (
+            f"new_behaviour: {args.new_task} (no seed demo), default scenes",
+            new_behaviour,
+            baselines["new"],
+        ),
+    ):
+        print(f"\n{title}, {n} episodes per line (95% Wilson)")
+        for name, r in {**lines, **{f"baseline: {k}": v for k, v in base.items()}}.items():
+            print(f"  {name:28s} {_pct(r)}")
+    if len(synthetic_runs) > 1:
+        print(f"  new_behaviour synthetic per train seed: {[f'{r["success"]:.0%}' for r in synthetic_runs]}")
+    oracle, syn, seed = (new_behaviour[k]["success"] for k in ("oracle", "synthetic", "seed_only"))
     print(
         json.dumps(
             {
-                "task": args.task,
-                "seed_demos": args.seed_demos,
-                "generated": args.generated,
-                "idm_action_mae_rad": round(labelled["action_mae_vs_withheld_truth"], 4),
-                "idm_train_pairs": idm["pairs"],
-                "filter_yield": round(report["yield"], 3),
-                "filter_reasons": report["reasons"],
-                **{f"success_{k}": v["success"] for k, v in results.items()},
-                "success_gain_points": round(100 * gain, 1),
-                "eval_episodes": args.eval_episodes,
+                "video_only": {k: v["success"] for k, v in video_only.items()},
+                "new_behaviour": {
+                    "task": args.new_task,
+                    **{k: v["success"] for k, v in new_behaviour.items()},
+                    "synthetic_per_seed": [r["success"] for r in synthetic_runs],
+                    "synthetic_over_seed_only_points": round(100 * (syn - seed), 1),
+                    "synthetic_of_oracle": round(syn / oracle, 3) if oracle else None,
+                },
+                "idm_mae_rad": labels["new_video"]["action_mae_by_group"],
+                "idm_mae_rad_seen_video": labels["seen_video"]["action_mae_by_group"],
+                "idm_mae_rad_seen_states": labels["seen_states"]["action_mae_by_group"],
+                "filter_yield": {k: round(v["yield"], 3) for k, v in filtered.items()},
+                "baselines": {w: {k: v["success"] for k, v in b.items()} for w, b in baselines.items()},
+                "eval_episodes": n,
             }
         )
     )

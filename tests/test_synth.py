@@ -293,6 +293,44 @@ def test_idm_labels_beat_the_constant_baseline_and_label_videos(generated, tmp_p
 
     labelled = LeRobotDataset("lab", root=tmp_path / "lab", video_backend="pyav")
     assert labelled.num_episodes == 3 and labelled.num_frames == len(truth)
+
+    # video only: the recorded states are never read, so scrambling them changes no label
+    scrambled = tmp_path / "scrambled"
+    shutil.copytree(held, scrambled)
+    for part in (scrambled / "data").rglob("*.parquet"):
+        rows = pd.read_parquet(part)
+        rng = np.random.default_rng(0)
+        rows["observation.state"] = [
+            rng.normal(size=len(s)).astype(np.float32) for s in rows["observation.state"]
+        ]
+        rows.to_parquet(part)
+    video = {}
+    for name, src in (("clean", held), ("scrambled", scrambled)):
+        out = tmp_path / f"video_{name}"
+        proc = run_cli(
+            "neon",
+            [
+                "synth",
+                "idm",
+                "label",
+                "--idm",
+                str(idm),
+                "--input",
+                str(src),
+                "--out",
+                str(out),
+                "--no-state",
+            ],
+        )
+        video[name] = json.loads(proc.stdout[proc.stdout.index("{") :])
+        lab = DatasetLayout(out)
+        video[name]["labels"] = np.concatenate(
+            [np.stack(lab.episode_rows(e)["action"].to_numpy()) for e in lab.episode_indices()]
+        )
+    np.testing.assert_array_equal(video["clean"]["labels"], video["scrambled"]["labels"])
+    groups = video["clean"]["action_mae_by_group"]
+    assert set(groups) == {"arms", "locomotion"}, groups  # arms_only: 14 arm joints + 3 commands
+    assert set(video["clean"]["state_mae_by_group"]) == {"arms", "locomotion"}  # the IDM estimated the states
     prov = read_provenance(tmp_path / "lab")
     assert prov[0]["actions"] == "idm:idm" and prov[0]["seed"] == read_provenance(held)[0]["seed"]
 

@@ -30,9 +30,12 @@ class Trained:
     heldout: LeRobotDataset | None  # the episodes not trained on
 
 
-def train_from_cache(cache: Path, steps: int, batch: int, holdout: float = 0.0, **overrides) -> Trained:
+def train_from_cache(
+    cache: Path, steps: int, batch: int, holdout: float = 0.0, seed: int = 0, **overrides
+) -> Trained:
     """Neon's recipe (AdamW, clipping, warmup + cosine) on the cache's dataset, in process.
-    `holdout` keeps that fraction of the episodes (the last ones) out of training."""
+    `holdout` keeps that fraction of the episodes (the last ones) out of training; `seed` sets the
+    initialisation and the batch order."""
     ident = FeatureCache(cache).identity
     meta = LeRobotDataset(ident["dataset"]["repo_id"], root=cache / "dataset").meta
     cfg = NeonConfig(
@@ -44,7 +47,7 @@ def train_from_cache(cache: Path, steps: int, batch: int, holdout: float = 0.0, 
         **overrides,
     )
     fill_features(cfg, meta)
-    torch.manual_seed(0)
+    torch.manual_seed(seed)
     policy = NeonPolicy(cfg, dataset_meta=meta)
     n_eps = meta.total_episodes
     split = n_eps - int(round(holdout * n_eps)) if holdout else n_eps

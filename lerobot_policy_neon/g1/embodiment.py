@@ -114,6 +114,14 @@ STAND_POSE: dict[str, float] = {j.key: 0.0 for j in JOINTS} | {
 }
 
 
+def body_group(name: str) -> str:
+    """ "arms", "waist", "legs" or "locomotion" for a joint key or locomotion command."""
+    if name in COMMAND_BY_KEY:
+        return "locomotion"
+    group = JOINT_BY_KEY[name].group
+    return "arms" if group.endswith("_arm") else "legs" if group.endswith("_leg") else group
+
+
 def action_names(control_mode: str) -> tuple[str, ...]:
     if control_mode not in CONTROL_MODES:
         raise ValueError(f"control_mode={control_mode!r} is not one of {sorted(CONTROL_MODES)}")

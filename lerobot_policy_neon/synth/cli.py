@@ -22,6 +22,7 @@ def add_parser(sub) -> None:
     tr.add_argument("--gap", type=int, default=4, help="k: frames t and t+k, chunk of k actions")
     tr.add_argument("--steps", type=int, default=2000)
     tr.add_argument("--random-trunk", action="store_true", help="random CNN instead of ImageNet weights")
+    tr.add_argument("--image-size", type=int, default=224, help="frames are resized to this for the CNN")
     lb = idm_sub.add_parser("label", help="pseudo-label action-free episodes")
     lb.add_argument("--idm", required=True)
     lb.add_argument(
@@ -61,7 +62,12 @@ def run(args) -> int:
         from .idm import train_idm
 
         r = train_idm(
-            args.dataset, args.out, gap=args.gap, steps=args.steps, pretrained=not args.random_trunk
+            args.dataset,
+            args.out,
+            gap=args.gap,
+            steps=args.steps,
+            pretrained=not args.random_trunk,
+            image_size=args.image_size,
         )
     else:
         from .idm import label_dataset, label_videos

@@ -27,6 +27,7 @@ from torch import nn
 from tqdm import tqdm
 
 from ..data.layout import DatasetLayout, decode_span
+from ..g1.embodiment import body_group
 from ..model.backbones.torchvision_cnn import ARCHS
 
 REDUCED = 32  # channels per spatial cell after the 1x1 reduction
@@ -38,7 +39,8 @@ class IDMConfig:
     state_names: list[str]
     fps: float
     gap: int = 4  # k: frames t and t+k, chunk a_t..a_t+k-1 (0.4 s at the sim's 10 fps)
-    image_size: int = 128
+    image_size: int = 224  # the CNN's input (frames are resized to it)
+    frame_size: int = 128  # the seed dataset's frames: what labelled clips are written at
     arch: str = "mobilenet_v2"
     pretrained: bool = True
     hidden: int = 512
@@ -153,7 +155,10 @@ def train_idm(
     camera: str = "observation.images.ego_view",
     progress: bool = True,
     seed: int = 0,
+    image_size: int = 224,
 ) -> dict:
+    """`image_size`: frames are resized to it before the CNN; 224 (from 128 px recordings) gives the
+    CNN a 7x7 rather than a 4x4 map to read the arm's pose from (docs/data.md: the label error)."""
     layout = DatasetLayout(dataset)
     cfg = IDMConfig(
         action_names=_names(layout.features["action"]),
@@ -161,7 +166,8 @@ def train_idm(
         fps=layout.fps,
         gap=gap,
         pretrained=pretrained,
-        image_size=int(layout.features[camera]["shape"][0]),
+        image_size=image_size,
+        frame_size=int(layout.features[camera]["shape"][0]),
     )
     torch.manual_seed(seed)
     encoder = FrameEncoder(cfg.arch, pretrained)
@@ -296,8 +302,11 @@ class IDMLabeler:
 
 
 def _write_labelled(out, repo_id, fps, action_names, state_names, image_size, episodes, progress) -> None:
-    """episodes: iterable of (frames uint8 (T,H,W,3), states (T,S), actions (T,A), task)."""
+    """episodes: iterable of (frames uint8 (T,H,W,3), states (T,S), actions (T,A), task). Frames are
+    stored losslessly (as the sim records them), so labelling does not degrade them."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from ..sim.dataset_features import sim_video_encoder
 
     features = {
         "observation.images.ego_view": {
@@ -309,7 +318,12 @@ def _write_labelled(out, repo_id, fps, action_names, state_names, image_size, ep
         "action": {"dtype": "float32", "shape": (len(action_names),), "names": action_names},
     }
     ds = LeRobotDataset.create(
-        repo_id=repo_id, fps=int(fps), root=out, robot_type="unitree_g1", features=features
+        repo_id=repo_id,
+        fps=int(fps),
+        root=out,
+        robot_type="unitree_g1",
+        features=features,
+        rgb_encoder=sim_video_encoder(),
     )
     for frames, states, actions, task in tqdm(
         episodes, desc="writing labelled episodes", disable=not progress
@@ -346,7 +360,7 @@ def label_dataset(
     out = Path(out)
     if out.exists():
         raise FileExistsError(f"{out} exists; choose a new folder")
-    truth_err = []
+    action_err, state_err = [], []  # (T, dims) |label - withheld truth| per episode
 
     def episodes():
         for ep in layout.episode_indices():
@@ -355,7 +369,9 @@ def label_dataset(
             states = np.stack(rows["observation.state"].to_numpy()) if use_state else None
             actions, states = labeler.label(frames, states)
             if "action" in rows:  # ground truth exists (our own renders): measure, never use
-                truth_err.append(np.abs(actions - np.stack(rows["action"].to_numpy())).mean())
+                action_err.append(np.abs(actions - np.stack(rows["action"].to_numpy())))
+            if not use_state and "observation.state" in rows:
+                state_err.append(np.abs(states - np.stack(rows["observation.state"].to_numpy())))
             yield (
                 frames,
                 states,
@@ -384,9 +400,22 @@ def label_dataset(
     tmp.rename(out)
     return {
         "episodes": len(layout.episodes),
-        "action_mae_vs_withheld_truth": float(np.mean(truth_err)) if truth_err else None,
+        "action_mae_vs_withheld_truth": float(np.concatenate(action_err).mean()) if action_err else None,
+        "action_mae_by_group": _group_mae(action_err, labeler.cfg.action_names),
+        "state_mae_by_group": _group_mae(state_err, labeler.cfg.state_names),  # video-only labelling
         "out": str(out),
     }
+
+
+def _group_mae(errors: list[np.ndarray], names: list[str]) -> dict[str, float]:
+    """Mean absolute error per body group (arms, waist, legs: rad; locomotion: command units)."""
+    if not errors:
+        return {}
+    per_dim = np.concatenate(errors).mean(0)
+    groups: dict[str, list[float]] = {}
+    for name, err in zip(names, per_dim, strict=True):
+        groups.setdefault(body_group(name), []).append(float(err))
+    return {g: round(float(np.mean(v)), 5) for g, v in groups.items()}
 
 
 def label_videos(idm_dir, folder, out, fps: float | None = None, progress: bool = True) -> dict:
@@ -408,7 +437,7 @@ def label_videos(idm_dir, folder, out, fps: float | None = None, progress: bool 
         for clip in clips:
             with av.open(str(clip)) as c:
                 frames = np.stack([f.to_ndarray(format="rgb24") for f in c.decode(video=0)])
-            frames = _resize(frames, labeler.cfg.image_size)
+            frames = _resize(frames, labeler.cfg.frame_size)
             actions, states = labeler.label(frames)
             yield frames, states, actions, clip.with_suffix(".txt").read_text().strip()
 
@@ -419,7 +448,7 @@ def label_videos(idm_dir, folder, out, fps: float | None = None, progress: bool 
         fps or labeler.cfg.fps,
         labeler.cfg.action_names,
         labeler.cfg.state_names,
-        labeler.cfg.image_size,
+        labeler.cfg.frame_size,
         episodes(),
         progress,
     )

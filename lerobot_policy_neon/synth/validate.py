@@ -34,6 +34,14 @@ REASONS = (
 )
 
 
+class NothingAccepted(RuntimeError):
+    """Every episode was rejected: no dataset is written; `report` says why."""
+
+    def __init__(self, message: str, report: dict):
+        super().__init__(message)
+        self.report = report
+
+
 @dataclass
 class FilterConfig:
     limit_tol: float = 1e-3  # rad beyond a joint limit that counts as exceeding it
@@ -144,8 +152,17 @@ def validate(
         env.close()
     rejected = [v["episode_index"] for v in verdicts if not v["accepted"]]
     kept = [v["episode_index"] for v in verdicts if v["accepted"]]
+    report = {
+        "source": str(src),
+        "episodes": len(verdicts),
+        "accepted": len(kept),
+        "yield": len(kept) / len(verdicts),
+        "reasons": dict(Counter(v["reason"] for v in verdicts if v["reason"])),
+        "config": asdict(cfg),
+        "episodes_detail": verdicts,
+    }
     if not kept:
-        raise RuntimeError(f"every episode of {src} was rejected: {Counter(v['reason'] for v in verdicts)}")
+        raise NothingAccepted(f"every episode of {src} was rejected: {report['reasons']}", report)
     repo_id = json.loads((src / "meta" / "info.json").read_text()).get("repo_id") or f"neon/{src.name}"
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -161,15 +178,6 @@ def validate(
             if old in provenance
         ]
         (tmp / "meta" / "provenance.jsonl").write_text("".join(json.dumps(p) + "\n" for p in lines))
-    report = {
-        "source": str(src),
-        "episodes": len(verdicts),
-        "accepted": len(kept),
-        "yield": len(kept) / len(verdicts),
-        "reasons": dict(Counter(v["reason"] for v in verdicts if v["reason"])),
-        "config": asdict(cfg),
-        "episodes_detail": verdicts,
-    }
     (tmp / "meta" / "validation_report.json").write_text(json.dumps(report, indent=2))
     tmp.rename(out)
     return report

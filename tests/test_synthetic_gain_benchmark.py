@@ -1,0 +1,44 @@
+"""`benchmarks/synthetic_gain.py --quick`: seed demos, two synthetic video sets (the seen task in
+new variations, a task no seed demo shows), the IDM labelling them from frames alone, the physics
+filter, every line trained and rolled out beside the expert, blind and still baselines; a rerun
+resumes from its stages instead of recomputing."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from helpers import run_process
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "synthetic_gain.py"), "--quick", "--work", str(tmp_path)]
+    report = json.loads(run_process(cmd, timeout=600).stdout.strip().splitlines()[-1])
+
+    assert set(report["video_only"]) == {"seed_only", "synthetic", "synthetic_with_states", "oracle"}
+    new = report["new_behaviour"]
+    assert new["task"] == "push_to_disc" and {
+        "seed_only",
+        "synthetic",
+        "synthetic_unfiltered",
+        "oracle",
+    } <= set(new)
+    for which in ("seen", "new"):  # the rollout envs are the real tasks: the expert passes, the others not
+        assert report["baselines"][which] == {"expert": 1.0, "blind": 0.0, "still": 0.0}
+    for name in ("seen_video", "seen_states", "new_video"):
+        filt = json.loads((tmp_path / f"{name}_filter.json").read_text())
+        assert filt["accepted"] + sum(filt["reasons"].values()) == filt["episodes"] == 3
+        assert report["filter_yield"][name] == round(filt["accepted"] / 3, 3)
+    assert set(report["idm_mae_rad"]) == {"arms", "locomotion"}
+    # the video-only labels were made without the states: the IDM's own state estimate is scored
+    assert json.loads((tmp_path / "new_video_labels.json").read_text())["state_mae_by_group"]
+    assert not json.loads((tmp_path / "seen_states_labels.json").read_text())["state_mae_by_group"]
+
+    results = sorted((tmp_path / "results").glob("*.json"))
+    stamps = {p: p.stat().st_mtime_ns for p in results}
+    again = run_process(cmd, timeout=600).stdout.strip().splitlines()[-1]
+    assert json.loads(again) == report
+    assert {p: p.stat().st_mtime_ns for p in results} == stamps  # nothing trained or rolled out twice
