@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
-from helpers import run_cli
+from helpers import run_cli, run_process
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_policy_neon.data.provenance import read_provenance
@@ -255,6 +256,12 @@ def test_filter_cli(generated, tmp_path):
     _, src = generated
     proc = run_cli("neon", ["synth", "validate", str(src), "--out", str(tmp_path / "v")])
     assert "accepted 4/4 (100%)" in proc.stdout
+    # a limit nothing meets: the report still comes, exit 1, no dataset
+    args = ["synth", "validate", str(src), "--out", str(tmp_path / "none"), "--max-joint-speed", "1e-4"]
+    proc = run_process([str(Path(sys.executable).with_name("neon")), *args])
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "accepted 0/4 (0%); rejected by reason: {'velocity_limit': 4}" in proc.stdout
+    assert not (tmp_path / "none").exists()
 
 
 # ---------------------------------------------------------------- inverse dynamics model

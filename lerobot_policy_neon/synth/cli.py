@@ -46,17 +46,23 @@ def run(args) -> int:
 
         r = generate(args.spec, args.out, workers=args.workers, repo_id=args.repo_id)
     elif args.synth_command == "validate":
-        from .validate import FilterConfig, validate
+        from .validate import FilterConfig, NothingAccepted, validate
 
         cfg = FilterConfig()
         if args.max_joint_speed is not None:
             cfg.max_joint_speed = args.max_joint_speed
         if args.penetration_m is not None:
             cfg.penetration_m = args.penetration_m
-        r = validate(args.dataset, args.out, cfg)
+        try:
+            r = validate(args.dataset, args.out, cfg)
+        except NothingAccepted as e:
+            r = e.report
         print(
             f"accepted {r['accepted']}/{r['episodes']} ({r['yield']:.0%}); rejected by reason: {r['reasons']}"
         )
+        if not r["accepted"]:
+            print(f"nothing passed: no dataset written at {args.out}")
+            return 1
         r = {k: v for k, v in r.items() if k != "episodes_detail"}
     elif args.idm_command == "train":
         from .idm import train_idm
