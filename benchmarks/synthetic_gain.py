@@ -157,7 +157,7 @@ def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbo
         }
 
     (work / "results").mkdir(exist_ok=True)
-    return _json_once(work / "results" / f"{name}_s{seed}.json", compute)
+    return _json_once(work / "results" / f"{name}_steps{args.steps}_seed{seed}.json", compute)
 
 
 def _filter(work: Path, name: str) -> dict:
@@ -197,7 +197,7 @@ def main() -> None:
     ap.add_argument("--seed-demos", type=int, default=40, help="per seed task")
     ap.add_argument("--idm-image-size", type=int, default=224)
     ap.add_argument("--generated", type=int, default=100, help="episodes per synthetic set")
-    ap.add_argument("--steps", type=int, default=1500)
+    ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--idm-steps", type=int, default=2000)
     ap.add_argument("--gap", type=int, default=4)
@@ -207,6 +207,12 @@ def main() -> None:
         "--train-seeds", type=int, nargs="+", default=[0, 1], help="for the new-behaviour synthetic line"
     )
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--train-all",
+        action="store_true",
+        help="train the unfiltered and further-seed new-behaviour lines even when the oracle's interval "
+        "does not clear seed-only's (by default they are skipped then: they could not say yes or no)",
+    )
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--fresh", action="store_true", help="delete --work first")
     ap.add_argument("--work", default="outputs/synthetic_gain")
@@ -256,6 +262,21 @@ def main() -> None:
     new_eval = (new, None, list(range(first, first + args.eval_episodes)))
     train = lambda name, data, evals, seed=0: _train_and_eval(name, data, evals, work, args, backbone, seed)  # noqa: E731
     seed_only = train("seed_only", seed_ds, {"seen": seen_eval, "new": new_eval})
+    new_oracle = train(
+        "new_oracle", _merge([seed_ds, new_videos], work / "mix_new_oracle"), {"new": new_eval}
+    )
+    new_mix = _with_synthetic(seed_ds, work, "new_video")
+    unfiltered = _merge([seed_ds, work / "new_video_labelled"], work / "mix_new_video_unfiltered")
+    # true actions must beat no data at all for a synthetic line to be able to say yes or no
+    can_tell = new_oracle["new"]["ci95"][0] > seed_only["new"]["ci95"][1] or args.train_all
+    new_behaviour = {
+        "seed_only": seed_only["new"],
+        "synthetic": train("new_video", new_mix, {"new": new_eval}, args.train_seeds[0])["new"],
+        "synthetic_unfiltered": train("new_video_unfiltered", unfiltered, {"new": new_eval})["new"]
+        if can_tell
+        else None,
+        "oracle": new_oracle["new"],
+    }
     video_only = {
         "seed_only": seed_only["seen"],
         "synthetic": train(
@@ -272,19 +293,9 @@ def main() -> None:
             "seen_oracle", _merge([seed_ds, seen_videos], work / "mix_seen_oracle"), {"seen": seen_eval}
         )["seen"],
     }
-    new_oracle = train(
-        "new_oracle", _merge([seed_ds, new_videos], work / "mix_new_oracle"), {"new": new_eval}
-    )
-    new_mix = _with_synthetic(seed_ds, work, "new_video")
-    unfiltered = _merge([seed_ds, work / "new_video_labelled"], work / "mix_new_video_unfiltered")
-    new_behaviour = {
-        "seed_only": seed_only["new"],
-        "synthetic": train("new_video", new_mix, {"new": new_eval}, args.train_seeds[0])["new"],
-        "synthetic_unfiltered": train("new_video_unfiltered", unfiltered, {"new": new_eval})["new"],
-        "oracle": new_oracle["new"],
-    }
     more_seeds = [  # last, so that every line above is measured first
-        train("new_video", new_mix, {"new": new_eval}, seed)["new"] for seed in args.train_seeds[1:]
+        train("new_video", new_mix, {"new": new_eval}, seed)["new"]
+        for seed in (args.train_seeds[1:] if can_tell else [])
     ]
     synthetic_runs = [new_behaviour["synthetic"], *more_seeds]
     baselines = {
@@ -300,7 +311,9 @@ def main() -> None:
     _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_runs, baselines)
 
 
-def _pct(r: dict) -> str:
+def _pct(r: dict | None) -> str:
+    if r is None:
+        return "not trained: the oracle's interval does not clear seed-only's (--train-all trains it)"
     return f"{r['success']:4.0%} [{r['ci95'][0]:.0%}-{r['ci95'][1]:.0%}]"
 
 
@@ -342,10 +355,12 @@ def _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_ru
                 "video_only": {k: v["success"] for k, v in video_only.items()},
                 "new_behaviour": {
                     "task": args.new_task,
-                    **{k: v["success"] for k, v in new_behaviour.items()},
+                    **{k: v and v["success"] for k, v in new_behaviour.items()},
                     "synthetic_per_seed": [r["success"] for r in synthetic_runs],
                     "synthetic_over_seed_only_points": round(100 * (syn - seed), 1),
                     "synthetic_of_oracle": round(syn / oracle, 3) if oracle else None,
+                    "oracle_clears_seed_only": new_behaviour["oracle"]["ci95"][0]
+                    > new_behaviour["seed_only"]["ci95"][1],
                 },
                 "idm_mae_rad": labels["new_video"]["action_mae_by_group"],
                 "idm_mae_rad_seen_video": labels["seen_video"]["action_mae_by_group"],

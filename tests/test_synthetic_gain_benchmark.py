@@ -15,7 +15,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
-    cmd = [sys.executable, str(ROOT / "benchmarks" / "synthetic_gain.py"), "--quick", "--work", str(tmp_path)]
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "synthetic_gain.py"), "--quick", "--train-all"]
+    cmd += ["--work", str(tmp_path)]
     report = json.loads(run_process(cmd, timeout=600).stdout.strip().splitlines()[-1])
 
     assert set(report["video_only"]) == {"seed_only", "synthetic", "synthetic_with_states", "oracle"}
