@@ -106,7 +106,8 @@ def _merge(roots: list[Path], out: Path) -> Path:
 
 
 def _rollouts(task: str, variations, seeds, actor=None, policy=None, image_size: int = 128) -> dict:
-    env = NeonG1Env(task=task, image_size=image_size, variations=variations)
+    cameras = {"cameras": ()} if actor is not None else {}  # the scripted baselines need no pixels
+    env = NeonG1Env(task=task, image_size=image_size, variations=variations, **cameras)
     with torch.no_grad():
         if actor is not None:
             wins = sum(run_episode(env, actor(env), s).success for s in seeds)

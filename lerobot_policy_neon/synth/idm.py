@@ -263,6 +263,7 @@ class IDMLabeler:
     def __init__(self, idm_dir: str | Path):
         raw = json.loads((Path(idm_dir) / "idm_config.json").read_text())
         channels, cells = raw.pop("channels"), raw.pop("cells")
+        raw.setdefault("frame_size", raw["image_size"])  # IDMs saved before the two sizes were split
         self.cfg = IDMConfig(**raw)
         self.model = InverseDynamicsModel(self.cfg, channels, cells)
         self.model.load_state_dict(load_file(Path(idm_dir) / "idm.safetensors"))
