@@ -138,14 +138,15 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "outputs" / "language")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    families = QUICK_FAMILIES if args.quick else ("torchvision:mobilenet_v2",)
+    families = QUICK_FAMILIES if args.quick else (json.loads(PRESET.read_text())["policy"]["backbone"],)
     if args.quick:
         args.suites, args.episodes, args.steps, args.eval_episodes = ["g1_object"], 2, 4, 1
     args.out.mkdir(parents=True, exist_ok=True)
     tasks, minutes = {}, {}
     for backbone in families:
         for suite in args.suites:
-            done = args.out / f"report_{suite}_{backbone.replace(':', '_')}_{args.fusion}.json"
+            tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
+            done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
             if done.is_file():
                 report = json.loads(done.read_text())
             else:

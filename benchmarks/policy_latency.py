@@ -3,8 +3,9 @@ with and without streaming encoding.
 
     python benchmarks/policy_latency.py [--runs 20] [--image-size 224] [--compile]
 
-Presets: the CPU preset (frozen MobileNetV2 + MiniLM, needs their weights in TORCH_HOME /
-HF_HUB_CACHE) and the tiny Qwen2.5-VL twin. Medians over runs, batch 1 and 8, one camera x 4 frames.
+Presets: the CPU preset (configs/cpu_demo.json's backbone: frozen MobileNetV2 cut at stride 16 +
+MiniLM, needs their weights in TORCH_HOME / HF_HUB_CACHE), the tiny Qwen2.5-VL twin, and the
+stride-32 MobileNetV2 the preset used before (4x fewer image tokens). Medians over runs, batch 1 and 8, one camera x 4 frames.
 "full window": the old path, every call encodes the whole 4-frame window (a window batch, the frame
 memo emptied before each call); "streamed": a live call with one new frame, the window's other three
 reuse their features; "window resent": a whole window per call whose three older frames came in the
@@ -33,6 +34,8 @@ from lerobot_policy_neon.configuration_neon import NeonConfig
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 
 CAM = "observation.images.ego_view"
+PRESET = Path(__file__).resolve().parents[1] / "configs" / "cpu_demo.json"
+STRIDE32 = "torchvision:mobilenet_v2"
 
 
 def median_ms(fn, runs: int) -> float:
@@ -150,11 +153,11 @@ def main() -> None:
     ap.add_argument("--compile", action="store_true", help="also time the torch.compile'd golf decoder")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
+    preset = json.loads(PRESET.read_text())["policy"]["backbone"]
     rows = [
-        bench(
-            "cpu (MobileNetV2 + MiniLM)", "torchvision:mobilenet_v2", args.image_size, args.runs, args.compile
-        ),
+        bench(f"cpu preset ({preset} + MiniLM)", preset, args.image_size, args.runs, args.compile),
         bench("tiny Qwen2.5-VL twin", "tiny:qwen2_5_vl", args.image_size, args.runs),
+        bench("stride-32 MobileNetV2 + MiniLM (the preset before)", STRIDE32, args.image_size, args.runs),
     ]
     cols = [
         "preset",
@@ -171,7 +174,7 @@ def main() -> None:
     print(" | ".join(cols))
     for r in rows:
         print(" | ".join(str(r[c]) for c in cols))
-    cpu, tiny = rows
+    cpu, tiny, stride32 = rows
     if args.compile:
         print(
             f"golf decoder b1, torch.compile: {cpu['decoder_compiled_ms_b1']} ms (eager {cpu['decoder_ms_b1']} ms; "
@@ -193,6 +196,8 @@ def main() -> None:
                 "golf_decoder_ms_p50": cpu["decoder_ms_b1"],
                 "golf_decoder_gflop": cpu["decoder_gflop"],
                 **({"golf_decoder_compiled_ms_p50": cpu["decoder_compiled_ms_b1"]} if args.compile else {}),
+                "stride32_decoder_ms_p50_b1": stride32["decoder_ms_b1"],
+                "stride32_chunk_ms_p50": stride32["streamed_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b8": tiny["predict_chunk_ms_b8"],
                 "image_size": args.image_size,

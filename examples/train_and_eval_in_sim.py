@@ -1,7 +1,7 @@
 """Record expert demonstrations in the G1 sim, train Neon with lerobot-train, evaluate with lerobot-eval.
 
     python examples/train_and_eval_in_sim.py                       # tiny twin, a minute on a CPU
-    python examples/train_and_eval_in_sim.py --backbone torchvision:mobilenet_v2 --episodes 150 --steps 2000
+    python examples/train_and_eval_in_sim.py --backbone torchvision:mobilenet_v2_s16 --episodes 150 --steps 2000
 
 Prints the checkpoint path and the success rate.
 """

@@ -39,12 +39,13 @@ class NeonConfig(PreTrainedConfig):
 
     `backbone` names the foundation model: a Hub id or local path for transformers families
     (`Qwen/Qwen2.5-VL-3B-Instruct`), `torchvision:<arch>` for the CPU/edge CNN family
-    (`torchvision:mobilenet_v2`), or `tiny:<family>` for a random-initialised twin built in code
-    (`tiny:qwen2_5_vl`, `tiny:torchvision`) that needs no download.
+    (`torchvision:mobilenet_v2_s16`, the default: MobileNetV2 cut at stride 16), or
+    `tiny:<family>` for a random-initialised twin built in code (`tiny:qwen2_5_vl`,
+    `tiny:torchvision`) that needs no download.
     """
 
     # Backbone.
-    backbone: str = "torchvision:mobilenet_v2"
+    backbone: str = "torchvision:mobilenet_v2_s16"
     backbone_family: str | None = None  # None: detected from `backbone` (its checkpoint config)
     backbone_revision: str | None = None
     # Sentence encoder for families without a language model (torchvision); "tiny:bert" for tests.

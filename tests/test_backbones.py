@@ -152,6 +152,23 @@ def test_frozen_backbone_stays_in_eval_mode():
     assert not bb.training and not any(m.training for m in bb.modules())
 
 
+def test_stride16_tap_halves_the_token_stride_of_the_same_trunk():
+    """mobilenet_v2_s16 (the CPU preset) is MobileNetV2 cut before its last downsampling: a 128 px
+    frame gives 8x8 tokens of the 96-channel stage instead of 4x4 of the 1280-channel head, and the
+    cut trunk is the full one's prefix (same weights, same activations up to the cut)."""
+    torch.manual_seed(0)
+    full = TorchvisionBackbone("mobilenet_v2", "tiny:bert", pretrained=False)
+    cut = TorchvisionBackbone("mobilenet_v2_s16", "tiny:bert", pretrained=False)
+    cut.trunk.load_state_dict(full.trunk[:14].state_dict())
+    frames = torch.rand(2, 1, 3, 128, 128)
+    assert full.encode_frames(frames).shape == (2, 1, 16, 1280)
+    feats = cut.encode_frames(frames)
+    assert feats.shape == (2, 1, 64, 96) and cut.hidden_size == 96 + 32 + cut.c_text
+    x = (frames[:, 0] - full.mean) / full.std
+    expected = full.trunk[:14](x).flatten(2).transpose(1, 2)
+    torch.testing.assert_close(feats[:, 0], expected)
+
+
 def test_unknown_tiny_and_torchvision_arch():
     with pytest.raises(ValueError, match="tiny:qwen2_5_vl"):
         detect_family("tiny:gpt")

@@ -133,7 +133,7 @@ def test_pretrained_backbone_is_referenced_not_saved(tmp_path):
 
     inp, out = features()
     cfg = NeonConfig(
-        backbone="torchvision:mobilenet_v2",
+        backbone="torchvision:mobilenet_v2_s16",
         device="cpu",
         image_size=64,
         input_features=inp,

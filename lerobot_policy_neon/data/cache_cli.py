@@ -1,6 +1,6 @@
 """`neon cache-features`: run the frozen backbone over a dataset once and store its features.
 
-    neon cache-features --policy.type=neon --policy.backbone=torchvision:mobilenet_v2 \\
+    neon cache-features --policy.type=neon --policy.backbone=torchvision:mobilenet_v2_s16 \\
         --dataset.repo_id=neon/sim_reach --dataset.root=data/sim_reach --output=cache/reach
     neon cache-features --policy.path=<checkpoint> --dataset.repo_id=... --output=...
     accelerate launch --num_processes 2 -m lerobot_policy_neon.cli cache-features ...   # data-parallel
