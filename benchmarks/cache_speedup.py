@@ -1,4 +1,5 @@
-"""Training speed of the CPU preset from live frames vs from the feature cache (same machine, one run).
+"""Training speed of the stride-32 MobileNetV2 model (the CPU preset before 2026-12-18) from live
+frames vs from the feature cache (same machine, one run).
 
     python benchmarks/cache_speedup.py [--steps 20] [--batch-size 16] [--episodes 20]
 
