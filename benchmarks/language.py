@@ -78,7 +78,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
             repo_id=repo,
             every_instruction=True,
         )
-    t0 = time.perf_counter()
+    cache_s = 0.0  # the cache's build time counts, also when a kept cache is reused
     train_args = _policy_args(backbone, args.quick, args.fusion)
     root = data
     if backbone == "tiny:torchvision" or not args.quick:
@@ -88,9 +88,15 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
             cfg = NeonConfig(
                 **{k: v for k, v in json.loads(PRESET.read_text())["policy"].items() if k != "type"}
             )
+        timing = cache / "build_seconds.json"
+        t0 = time.perf_counter()
         build_feature_cache(cfg, repo, data, cache)
+        if not timing.is_file():
+            timing.write_text(json.dumps({"seconds": time.perf_counter() - t0}))
+        cache_s = json.loads(timing.read_text())["seconds"]
         train_args.append(f"--policy.feature_cache={cache}")
         root = cache / "dataset"
+    t0 = time.perf_counter()
     shutil.rmtree(train, ignore_errors=True)
     cmd = [
         str(BIN / "lerobot-train"),
@@ -106,7 +112,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
         f"--seed={TRAIN_SEED}",
     ]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL if args.quick else None)
-    return train / "checkpoints" / "last" / "pretrained_model", (time.perf_counter() - t0) / 60
+    return train / "checkpoints" / "last" / "pretrained_model", (cache_s + time.perf_counter() - t0) / 60
 
 
 def evaluate_suite(suite: str, ckpt: Path, args) -> dict:
