@@ -21,10 +21,8 @@ import sys
 import time
 
 TWINS = {
-    "torchvision:mobilenet_v2": (
-        "torchvision:mobilenet_v2",
-        224,
-    ),  # stride-32 MobileNetV2 (the CPU preset before 2026-12-18)
+    # stride-32 MobileNetV2 (the CPU preset before 2026-12-18; ImageNet weights)
+    "torchvision:mobilenet_v2": ("torchvision:mobilenet_v2", 224),
     "qwen2_5_vl": ("tiny:qwen2_5_vl", 224),
     "qwen3_vl": ("tiny:qwen3_vl", 224),
     "qwen2_5_omni": ("tiny:qwen2_5_omni", 224),

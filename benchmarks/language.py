@@ -88,12 +88,16 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
             cfg = NeonConfig(
                 **{k: v for k, v in json.loads(PRESET.read_text())["policy"].items() if k != "type"}
             )
-        timing = cache / "build_seconds.json"
+        timing = cache / "build_seconds.json"  # kept only for a cache built in one go
+        fresh = not cache.is_dir() or not any(cache.iterdir())
         t0 = time.perf_counter()
         build_feature_cache(cfg, repo, data, cache)
-        if not timing.is_file():
+        if fresh:
             timing.write_text(json.dumps({"seconds": time.perf_counter() - t0}))
-        cache_s = json.loads(timing.read_text())["seconds"]
+        if timing.is_file():
+            cache_s = json.loads(timing.read_text())["seconds"]
+        else:
+            print(f"{cache}: resumed or older cache, build time unknown; train_minutes is training only")
         train_args.append(f"--policy.feature_cache={cache}")
         root = cache / "dataset"
     t0 = time.perf_counter()

@@ -5,7 +5,8 @@ with and without streaming encoding.
 
 Presets: the CPU preset (configs/cpu_demo.json's backbone: frozen MobileNetV2 cut at stride 16 +
 MiniLM, needs their weights in TORCH_HOME / HF_HUB_CACHE), the tiny Qwen2.5-VL twin, and the
-stride-32 MobileNetV2 the preset used before (4x fewer image tokens). Medians over runs, batch 1 and 8, one camera x 4 frames.
+stride-32 MobileNetV2 the preset used before (4x fewer image tokens). Medians over runs, batch 1
+and 8, one camera x 4 frames.
 "full window": the old path, every call encodes the whole 4-frame window (a window batch, the frame
 memo emptied before each call); "streamed": a live call with one new frame, the window's other three
 reuse their features; "window resent": a whole window per call whose three older frames came in the

@@ -1,8 +1,10 @@
-"""Shared fixtures. No network: small pretrained weights come from ../shared/offline when present
-(the standard TORCH_HOME / HF_HUB_CACHE caches); everything else is a tiny twin built in code."""
+"""Shared fixtures. No network needed: small pretrained weights come from ../shared/offline when
+present (the standard TORCH_HOME / HF_HUB_CACHE caches; elsewhere they download into those caches
+where a hub is reachable); everything else is a tiny twin built in code."""
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
 
@@ -21,19 +23,25 @@ torch.set_num_threads(1)
 
 
 NO_CPU_WEIGHTS = (
-    "the CPU preset's pretrained weights are not in the local caches (MobileNetV2 in $TORCH_HOME, "
-    "MiniLM in $HF_HUB_CACHE): on a machine without the model hubs, point them at a populated cache "
-    "(make does so for ../shared/offline), or load the preset once online"
+    "the CPU preset's pretrained weights (MobileNetV2 ImageNet, MiniLM) are neither in the local caches "
+    "($TORCH_HOME, $HF_HUB_CACHE) nor downloadable from here (no model hub reachable): point the caches "
+    "at a populated copy (make does so for ../shared/offline), or run once with internet"
 )
 
 
+@functools.cache
 def have_pretrained_cpu_weights() -> bool:
-    """MobileNetV2 ImageNet weights and MiniLM in the standard caches (a user without them downloads)."""
-    torch_home = Path(os.environ.get("TORCH_HOME", Path.home() / ".cache" / "torch"))
-    hf_hub = Path(os.environ.get("HF_HUB_CACHE", Path.home() / ".cache" / "huggingface" / "hub"))
-    return (torch_home / "hub" / "checkpoints" / "mobilenet_v2-b0353104.pth").is_file() and (
-        hf_hub / "models--sentence-transformers--all-MiniLM-L6-v2"
-    ).is_dir()
+    """MobileNetV2 ImageNet weights and MiniLM through their public loaders: read from the standard
+    caches, downloaded into them where a hub is reachable. False only when neither works."""
+    import torchvision
+    from huggingface_hub import snapshot_download
+
+    try:
+        torchvision.models.MobileNet_V2_Weights.IMAGENET1K_V1.get_state_dict(progress=False)
+        snapshot_download("sentence-transformers/all-MiniLM-L6-v2")
+    except Exception:  # noqa: BLE001 - any failure to fetch means the weights are absent here
+        return False
+    return True
 
 
 @pytest.fixture(scope="session")

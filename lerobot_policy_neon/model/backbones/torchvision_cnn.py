@@ -26,8 +26,8 @@ ARCHS = {
     "resnet18": ("resnet18", "IMAGENET1K_V1", 512, lambda m: nn.Sequential(*list(m.children())[:-2])),
     "resnet34": ("resnet34", "IMAGENET1K_V1", 512, lambda m: nn.Sequential(*list(m.children())[:-2])),
     "efficientnet_b0": ("efficientnet_b0", "IMAGENET1K_V1", 1280, lambda m: m.features),
-    # Stride-16 taps: the same ImageNet trunks cut before their last downsampling, so a 128 px frame
-    # gives an 8x8 map (16 px per token) instead of 4x4: finer places, fewer channels per token.
+    # MobileNetV2 cut before its last downsampling (stride 16): a 128 px frame gives an 8x8 map
+    # (16 px per token) instead of 4x4, finer places from fewer channels per token.
     "mobilenet_v2_s16": ("mobilenet_v2", "IMAGENET1K_V1", 96, lambda m: m.features[:14]),
 }
 POS_DIM = 32  # 4 axes (frame, camera, row, column) x 8 sinusoid channels
