@@ -2,6 +2,7 @@
 
     python benchmarks/language.py [--suites g1_object g1_goal g1_long] [--episodes 100] [--steps 2000]
                                   [--eval-episodes 50] [--fusion query+film] [--out outputs/language]
+                                  [--preset configs/cpu_demo.json]
     python benchmarks/language.py --quick   # tiny twins (CNN and video-language families): the path only
 
 Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record --every-instruction`:
@@ -37,9 +38,9 @@ TRAIN_SEED, EVAL_SEED = 1000, 5000
 QUICK_FAMILIES = ("tiny:torchvision", "tiny:qwen2_5_vl", "tiny:smolvlm")
 
 
-def _policy_args(backbone: str, quick: bool, fusion: str) -> list[str]:
+def _policy_args(backbone: str, quick: bool, fusion: str, preset: Path) -> list[str]:
     if not quick:
-        return [f"--config_path={PRESET}", f"--policy.language_fusion={fusion}"]
+        return [f"--config_path={preset}", f"--policy.language_fusion={fusion}"]
     return [
         "--policy.type=neon",
         f"--policy.backbone={backbone}",
@@ -60,7 +61,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
     from lerobot_policy_neon.data.feature_cache import build_feature_cache
     from lerobot_policy_neon.sim.record import record_suite
 
-    image = 64 if args.quick else json.loads(PRESET.read_text())["policy"]["image_size"]
+    image = 64 if args.quick else json.loads(args.preset.read_text())["policy"]["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
@@ -79,14 +80,14 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
             every_instruction=True,
         )
     cache_s = 0.0  # the cache's build time counts, also when a kept cache is reused
-    train_args = _policy_args(backbone, args.quick, args.fusion)
+    train_args = _policy_args(backbone, args.quick, args.fusion, args.preset)
     root = data
     if backbone == "tiny:torchvision" or not args.quick:
         if args.quick:
             cfg = NeonConfig(backbone=backbone, image_size=image, hidden_dim=64, n_heads=4, device="cpu")
         else:
             cfg = NeonConfig(
-                **{k: v for k, v in json.loads(PRESET.read_text())["policy"].items() if k != "type"}
+                **{k: v for k, v in json.loads(args.preset.read_text())["policy"].items() if k != "type"}
             )
         timing = cache / "build_seconds.json"  # kept only for a cache built in one go
         fresh = not cache.is_dir() or not any(cache.iterdir())
@@ -126,7 +127,7 @@ def evaluate_suite(suite: str, ckpt: Path, args) -> dict:
 
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.eval_episodes))
     actor = PolicyActor(str(ckpt))
-    image = 64 if args.quick else json.loads(PRESET.read_text())["policy"]["image_size"]
+    image = 64 if args.quick else json.loads(args.preset.read_text())["policy"]["image_size"]
     tasks = suite_tasks(suite)
     baselines = measure(tasks, args.eval_episodes, EVAL_SEED, ("expert", "language_blind"), progress=False)
     return {
@@ -146,9 +147,12 @@ def main() -> int:
     ap.add_argument("--eval-episodes", type=int, default=50)
     ap.add_argument("--fusion", default="query+film", help="NeonConfig.language_fusion (model/fusion.py)")
     ap.add_argument("--out", type=Path, default=ROOT / "outputs" / "language")
+    ap.add_argument(
+        "--preset", type=Path, default=PRESET, help="the training preset (a lerobot-train config)"
+    )
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    families = QUICK_FAMILIES if args.quick else (json.loads(PRESET.read_text())["policy"]["backbone"],)
+    families = QUICK_FAMILIES if args.quick else (json.loads(args.preset.read_text())["policy"]["backbone"],)
     if args.quick:
         args.suites, args.episodes, args.steps, args.eval_episodes = ["g1_object"], 2, 4, 1
     args.out.mkdir(parents=True, exist_ok=True)
@@ -156,6 +160,7 @@ def main() -> int:
     for backbone in families:
         for suite in args.suites:
             tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
+            tag += "" if args.preset == PRESET else f"_{args.preset.stem}"
             done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
             if done.is_file():
                 report = json.loads(done.read_text())

@@ -51,8 +51,6 @@ def test_interrupted_build_resumes_without_recomputing(cache, toy_dataset, tmp_p
 
 
 def test_mismatched_caches_are_refused(cache, toy_dataset, toy_dataset_test, tmp_path):
-    with pytest.raises(StaleCacheError, match="n_obs_frames"):
-        FeatureCache(cache).check(cfg_for(n_obs_frames=2))
     with pytest.raises(StaleCacheError, match="image_size"):
         FeatureCache(cache).check(cfg_for(image_size=32))
     with pytest.raises(StaleCacheError, match="another version of the dataset"):
@@ -63,12 +61,16 @@ def test_mismatched_caches_are_refused(cache, toy_dataset, toy_dataset_test, tmp
         )
 
 
-def test_select_layer_change_is_refused(tmp_path, toy_dataset):
+def test_per_window_cache_refuses_another_layer_or_window(tmp_path, toy_dataset):
     cfg = cfg_for(backbone="tiny:qwen2_5_vl", select_layer=2, image_size=56)
     out = build_feature_cache(cfg, REPO, toy_dataset, tmp_path / "q", shard_size=256, progress=False)
     FeatureCache(out).check(cfg)
     with pytest.raises(StaleCacheError, match="select_layer"):
         FeatureCache(out).check(cfg_for(backbone="tiny:qwen2_5_vl", select_layer=3, image_size=56))
+    with pytest.raises(StaleCacheError, match="n_obs_frames"):  # its tokens are the whole clip's
+        FeatureCache(out).check(
+            cfg_for(backbone="tiny:qwen2_5_vl", select_layer=2, image_size=56, n_obs_frames=2)
+        )
 
 
 def _first_batch(root, cfg, n=6):
@@ -79,11 +81,13 @@ def _first_batch(root, cfg, n=6):
     return batch, ds.meta.stats
 
 
-def test_cached_and_live_training_give_the_same_loss_and_predictions(cache, toy_dataset):
-    live_cfg = cfg_for()
+@pytest.mark.parametrize("window", [{}, {"n_obs_frames": 2, "frame_stride": 2}])
+def test_cached_and_live_training_give_the_same_loss_and_predictions(cache, toy_dataset, window):
+    """Also for a window the cache was not built with: a per-frame cache holds frames, not windows."""
+    live_cfg = cfg_for(**window)
     torch.manual_seed(0)
     live = NeonPolicy(live_cfg)
-    cached_cfg = cfg_for(feature_cache=str(cache))
+    cached_cfg = cfg_for(feature_cache=str(cache), **window)
     cached = NeonPolicy(cached_cfg)
     cached.load_state_dict(live.state_dict())
     batch, stats = _first_batch(toy_dataset, live_cfg)
@@ -178,3 +182,16 @@ def test_pooled_tokens_match_live_and_are_part_of_the_identity(cache, toy_datase
     assert img_pool.shape[1] == img_full.shape[1] // 4  # 2x2 pooling: a quarter of the image tokens
     torch.testing.assert_close(txt_pool, txt_full)  # the words are not pooled
     torch.testing.assert_close(tok_cache, tok_live, rtol=2e-3, atol=2e-3)
+
+
+def test_frames_read_by_episode_equal_the_dataset_items(toy_dataset):
+    """The cache decodes each episode's frames in one call; they must be `dataset[i]`'s, exactly,
+    across episode boundaries (episodes are 30 frames; 25..95 spans four)."""
+    from lerobot_policy_neon.data.episode_frames import decodes_by_episode, frames_in_order
+
+    ds = LeRobotDataset(REPO, root=toy_dataset, video_backend="pyav")
+    assert decodes_by_episode(ds, [CAM])
+    got = list(frames_in_order(ds, [CAM], 25, 95))
+    assert [i for i, _ in got] == list(range(25, 95))
+    for i, frames in got:
+        assert torch.equal(frames[CAM], ds[i][CAM]), f"frame {i} differs"

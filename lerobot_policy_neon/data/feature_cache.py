@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from ..model.backbones.base import resize_frames
 from .augment import augment
+from .episode_frames import decodes_by_episode, frames_in_order
 
 FORMAT_VERSION = 2  # 2: the text store holds per-token states
 CACHE_FILE = "cache.json"
@@ -61,6 +62,28 @@ def dataset_fingerprint(root: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
+def _batches(ds, cfg, lo: int, hi: int, batch_size: int, by_episode: bool):
+    """(frames (B, [T,] V, C, H, W) resized, episode indices, tasks) for dataset frames lo..hi-1.
+    `by_episode`: per-frame caches read each episode's frames in one decode (data/episode_frames.py);
+    tasks are then not read (per-frame features do not depend on them)."""
+    if by_episode:
+        stream = frames_in_order(ds, cfg.cameras, lo, hi)
+        episodes = ds.hf_dataset.select_columns(["episode_index"])[lo:hi]["episode_index"]
+        for start in range(lo, hi, batch_size):
+            got = [next(stream)[1] for _ in range(min(batch_size, hi - start))]
+            frames = torch.stack(
+                [torch.stack([resize_frames(g[c], cfg.image_size) for c in cfg.cameras], dim=-4) for g in got]
+            )
+            yield frames, [int(e) for e in episodes[start - lo : start - lo + len(got)]], None
+        return
+    for start in range(lo, hi, batch_size):
+        items = [ds[i] for i in range(start, min(start + batch_size, hi))]
+        frames = torch.stack(
+            [torch.stack([resize_frames(it[c], cfg.image_size) for c in cfg.cameras], dim=-4) for it in items]
+        )
+        yield frames, [int(it["episode_index"]) for it in items], [it["task"] for it in items]
+
+
 def cache_identity(
     cfg, backbone, repo_id: str, root: str | Path, store_dtype: str, augment_views: int = 0
 ) -> dict:
@@ -71,8 +94,9 @@ def cache_identity(
         "backbone": backbone.identity(),
         "image_size": cfg.image_size,
         "cameras": list(cfg.cameras),
-        "n_obs_frames": cfg.n_obs_frames,
-        "frame_stride": cfg.frame_stride,
+        # a per-frame cache holds frames, so any window is assembled from it at lookup time
+        "n_obs_frames": None if backbone.per_frame else cfg.n_obs_frames,
+        "frame_stride": None if backbone.per_frame else cfg.frame_stride,
         "store_dtype": store_dtype,
     }
 
@@ -192,6 +216,7 @@ def build_feature_cache(
         delta = {c: [i / fps for i in policy_cfg.observation_delta_indices] for c in policy_cfg.cameras}
         ds = LeRobotDataset(repo_id, root=root, delta_timestamps=delta, video_backend="pyav")
     dtype = STORE_DTYPES[store_dtype]
+    by_episode = backbone.per_frame and decodes_by_episode(ds, policy_cfg.cameras)
     mine = [
         k for k in range(layout.num_shards) if k % world_size == rank and not _shard_path(out, k).is_file()
     ]
@@ -204,19 +229,10 @@ def build_feature_cache(
     for k in mine:
         lo, hi = k * shard_size, min((k + 1) * shard_size, layout.num_frames)
         feats, masks = [], []
-        for start in range(lo, hi, batch_size):
-            items = [ds[i] for i in range(start, min(start + batch_size, hi))]
-            frames = torch.stack(
-                [
-                    torch.stack(
-                        [resize_frames(it[c], policy_cfg.image_size) for c in policy_cfg.cameras], dim=-4
-                    )
-                    for it in items
-                ]
-            ).to(device)
+        for frames, eps, tasks in _batches(ds, policy_cfg, lo, hi, batch_size, by_episode):
+            frames = frames.to(device)
             with torch.no_grad():
                 if backbone.per_frame and augment_views:  # (B, 1 + K, V, n, C); view 0 = the frame itself
-                    eps = [int(it["episode_index"]) for it in items]
                     views = [frames] + [
                         torch.stack([augment(f, e, v) for f, e in zip(frames, eps, strict=True)])
                         for v in range(1, augment_views + 1)
@@ -225,10 +241,10 @@ def build_feature_cache(
                 elif backbone.per_frame:  # (B, V, C, H, W) -> (B, V, n, C)
                     feats.append(backbone.encode_frames(frames).to(dtype).cpu())
                 else:  # (B, T, V, C, H, W) -> tokens (B, N, D)
-                    tokens, mask = backbone(frames, [it["task"] for it in items])
+                    tokens, mask = backbone(frames, tasks)
                     feats.append(tokens.to(dtype).cpu())
                     masks.append(mask.cpu())
-            bar.update(len(items))
+            bar.update(len(eps))
         tensors = {"index": torch.arange(lo, hi)}
         if backbone.per_frame:
             tensors["features"] = torch.cat(feats)
@@ -325,7 +341,8 @@ class FeatureCache:
         self._text: dict[str, torch.Tensor] | None = None
 
     def check(self, cfg) -> None:
-        """Refuse a cache built for another backbone, layer, image size, window or camera set."""
+        """Refuse a cache built for another backbone, layer, image size or camera set, or (per-window
+        caches) another window."""
         want = {
             "backbone_id": cfg.backbone,
             "select_layer": cfg.select_layer,
@@ -349,6 +366,10 @@ class FeatureCache:
             "n_obs_frames": self.identity["n_obs_frames"],
             "frame_stride": self.identity["frame_stride"],
         }
+        if self.layout.per_frame:  # frames, not windows: any window is assembled at lookup time
+            for key in ("n_obs_frames", "frame_stride"):
+                have.pop(key)
+                want.pop(key)
         if cfg.select_layer is None:
             have.pop("select_layer")
             want.pop("select_layer")
