@@ -71,46 +71,29 @@ class NeonPolicy(PreTrainedPolicy):
         self.model.frame_memo.clear()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
+        memory, mask, cond = self.decoder_inputs(batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
-        differs = None
-        if self.training and self.config.language_contrast > 0:
-            _, text = self._state_and_text(batch)
-            wrong, differs = wrong_instructions(text, self.config.paraphrases)
-        contrast = differs is not None and bool(differs.any())
-        memory, mask, cond = self.decoder_inputs(self._with_instructions(batch, wrong) if contrast else batch)
-        # action_mask: a data soup's per-column validity (soup/build.py)
         targets = (batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask"))
-        copies = memory.shape[0] // batch[ACTION].shape[0]
-        per_sample = self.model.head.loss(
-            memory, mask, cond, *(None if t is None else torch.cat([t] * copies) for t in targets)
-        )
-        right = per_sample[: batch[ACTION].shape[0]]
-        info = {"mse": right.detach().mean().item()}
-        if differs is not None:
-            hinge = (
-                contrast_hinge(
-                    right, per_sample[right.shape[0] :], differs, self.config.language_contrast_margin
-                )
-                if contrast
-                else torch.zeros_like(right)
-            )
+        # action_mask: a data soup's per-column validity (soup/build.py)
+        per_sample = self.model.head.loss(memory, mask, cond, *targets)
+        info = {"mse": per_sample.detach().mean().item()}
+        if self.training and self.config.language_contrast > 0:
+            hinge = self._instruction_contrast(batch, per_sample, targets)
             info["contrast"] = hinge.detach().mean().item()
-            right = right + self.config.language_contrast * hinge
-        loss = right.mean() if reduction == "mean" else right
+            per_sample = per_sample + self.config.language_contrast * hinge
+        loss = per_sample.mean() if reduction == "mean" else per_sample
         return loss, info
 
-    def _with_instructions(self, batch: dict[str, Tensor], wrong: list[str]) -> dict:
-        """The batch twice, the second copy told `wrong` instructions (the instruction contrast of
-        model/contrast.py), for one decoder pass over both. Where the words condition the image tokens
-        after the backbone (the CNN family), the frames (or cached features) are not repeated: their
-        tokens are projected once and shared by both copies (NeonNetwork._fused)."""
-        shared = {*self.config.cameras, "index"} if self.model.separates_text else set()
-        out = {
-            k: torch.cat([v, v]) if isinstance(v, Tensor) and k not in shared else v for k, v in batch.items()
-        }
-        out[TASK] = self._state_and_text(batch)[1] + wrong
-        return out
+    def _instruction_contrast(self, batch: dict, right: Tensor, targets: tuple) -> Tensor:
+        """The margin loss of model/contrast.py: the same samples decoded with wrong instructions."""
+        _, text = self._state_and_text(batch)
+        wrong_text, differs = wrong_instructions(text, self.config.paraphrases)
+        if not differs.any():
+            return torch.zeros_like(right)
+        memory, mask, cond = self.decoder_inputs({**batch, TASK: wrong_text})
+        wrong = self.model.head.loss(memory, mask, cond, *targets)
+        return contrast_hinge(right, wrong, differs, self.config.language_contrast_margin)
 
     @torch.no_grad()
     def predict_action_chunk(
@@ -164,7 +147,7 @@ class NeonPolicy(PreTrainedPolicy):
                 "datasets provide it) or the camera frames themselves"
             )
         text = self._paraphrase(text)
-        views = self.cache.random_views(len(batch["index"])) if self.training else None
+        views = self.cache.random_views(len(text)) if self.training else None
         deltas = self.config.observation_delta_indices
         lookup = self.cache.lookup_split if self.model.separates_text else self.cache.lookup
         parts = lookup(batch["index"], text, deltas, views)

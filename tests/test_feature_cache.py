@@ -195,34 +195,3 @@ def test_frames_read_by_episode_equal_the_dataset_items(toy_dataset):
     assert [i for i, _ in got] == list(range(25, 95))
     for i, frames in got:
         assert torch.equal(frames[CAM], ds[i][CAM]), f"frame {i} differs"
-
-
-@pytest.mark.parametrize("cached", [False, True])
-def test_instruction_contrast_in_one_pass_equals_two_passes(cache, toy_dataset, cached):
-    """Training decodes the right and the wrong instructions in one pass over a doubled batch, with
-    the image tokens projected once; the loss must be the two separate passes' (mse + hinge)."""
-    from lerobot_policy_neon.model.contrast import contrast_hinge, wrong_instructions
-
-    extra = {"feature_cache": str(cache)} if cached else {}
-    cfg = cfg_for(language_contrast=2.0, paraphrase_prob=0.0, **extra)
-    torch.manual_seed(0)
-    policy = NeonPolicy(cfg).train()
-    batch, stats = _first_batch(toy_dataset, cfg_for())
-    b = make_neon_pre_post_processors(cfg_for(), stats)[0](dict(batch))
-    tasks = ["follow the square", "touch the red block", "push the blue can"] * 2
-    b["task"] = tasks
-    if cached:  # the toy dataset has one task: give the cache's text store the others (same encoder)
-        b = {k: v for k, v in b.items() if k != CAM}
-        states, mask = NeonPolicy(cfg_for()).model.backbone.embed_text(tasks[1:3])
-        store = policy.cache.texts()
-        store.update({t: states[i, : int(mask[i].sum())].half() for i, t in enumerate(tasks[1:3])})
-    loss, info = policy(b)
-
-    targets = (b["action"], b.get("action_is_pad"), b.get("action_mask"))
-    right = policy.model.head.loss(*policy.decoder_inputs(b), *targets)
-    wrong, differs = wrong_instructions(tasks, {})
-    wrong_loss = policy.model.head.loss(*policy.decoder_inputs({**b, "task": wrong}), *targets)
-    hinge = contrast_hinge(right, wrong_loss, differs, cfg.language_contrast_margin)
-    assert differs.all() and hinge.mean() > 0.1  # the contrast is active, so the test can tell
-    torch.testing.assert_close(loss, (right + 2.0 * hinge).mean(), rtol=1e-4, atol=1e-5)
-    torch.testing.assert_close(torch.tensor(info["contrast"]), hinge.mean(), rtol=1e-4, atol=1e-5)

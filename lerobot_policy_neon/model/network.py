@@ -178,12 +178,7 @@ class NeonNetwork(nn.Module):
     def _fused(
         self, img: Tensor, img_mask: Tensor, txt: Tensor, txt_mask: Tensor
     ) -> tuple[Tensor, Tensor, Tensor]:
-        """Projected image and word tokens -> language fusion (model/fusion.py), then side by side.
-        A batch of k times as many instructions as windows (the instruction contrast) decodes every
-        window once per copy: the projected image tokens are shared, not recomputed."""
-        if txt.shape[0] != img.shape[0]:
-            copies = txt.shape[0] // img.shape[0]
-            img, img_mask = img.repeat(copies, 1, 1), img_mask.repeat(copies, 1)
+        """Projected image and word tokens -> language fusion (model/fusion.py), then side by side."""
         img, words = self.fusion(img, txt, txt_mask)
         return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1), words
 
