@@ -61,7 +61,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
     from lerobot_policy_neon.data.feature_cache import build_feature_cache
     from lerobot_policy_neon.sim.record import record_suite
 
-    image = 64 if args.quick else json.loads(args.preset.read_text())["policy"]["image_size"]
+    image = 64 if args.quick else args.policy["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
@@ -86,9 +86,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
         if args.quick:
             cfg = NeonConfig(backbone=backbone, image_size=image, hidden_dim=64, n_heads=4, device="cpu")
         else:
-            cfg = NeonConfig(
-                **{k: v for k, v in json.loads(args.preset.read_text())["policy"].items() if k != "type"}
-            )
+            cfg = NeonConfig(**{k: v for k, v in args.policy.items() if k != "type"})
         timing = cache / "build_seconds.json"  # kept only for a cache built in one go
         fresh = not cache.is_dir() or not any(cache.iterdir())
         t0 = time.perf_counter()
@@ -127,7 +125,7 @@ def evaluate_suite(suite: str, ckpt: Path, args) -> dict:
 
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.eval_episodes))
     actor = PolicyActor(str(ckpt))
-    image = 64 if args.quick else json.loads(args.preset.read_text())["policy"]["image_size"]
+    image = 64 if args.quick else args.policy["image_size"]
     tasks = suite_tasks(suite)
     baselines = measure(tasks, args.eval_episodes, EVAL_SEED, ("expert", "language_blind"), progress=False)
     return {
@@ -152,7 +150,8 @@ def main() -> int:
     )
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    families = QUICK_FAMILIES if args.quick else (json.loads(args.preset.read_text())["policy"]["backbone"],)
+    args.policy = json.loads(args.preset.read_text())["policy"]
+    families = QUICK_FAMILIES if args.quick else (args.policy["backbone"],)
     if args.quick:
         args.suites, args.episodes, args.steps, args.eval_episodes = ["g1_object"], 2, 4, 1
     args.out.mkdir(parents=True, exist_ok=True)

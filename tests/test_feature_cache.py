@@ -192,6 +192,9 @@ def test_frames_read_by_episode_equal_the_dataset_items(toy_dataset):
     ds = LeRobotDataset(REPO, root=toy_dataset, video_backend="pyav")
     assert decodes_by_episode(ds, [CAM])
     got = list(frames_in_order(ds, [CAM], 25, 95))
-    assert [i for i, _ in got] == list(range(25, 95))
-    for i, frames in got:
-        assert torch.equal(frames[CAM], ds[i][CAM]), f"frame {i} differs"
+    assert [i for i, _, _ in got] == list(range(25, 95))
+    for i, episode, frames in got:
+        item = ds[i]
+        assert episode == int(item["episode_index"]) and torch.equal(frames[CAM], item[CAM]), (
+            f"frame {i} differs"
+        )

@@ -17,15 +17,14 @@ from lerobot.datasets.video_utils import decode_video_frames
 
 def decodes_by_episode(ds, cameras: list[str]) -> bool:
     """True when every camera is a (non-depth) video stream, which `frames_in_order` reads."""
-    meta = ds.meta
-    return all(c in meta.video_keys and c not in getattr(meta, "depth_keys", ()) for c in cameras)
+    return all(c in ds.meta.video_keys and c not in ds.meta.depth_keys for c in cameras)
 
 
 def frames_in_order(
     ds, cameras: list[str], lo: int, hi: int, backend: str = "pyav"
-) -> Iterator[tuple[int, dict[str, torch.Tensor]]]:
-    """(dataset index, {camera: (C, H, W) float frame}) for indices lo..hi-1, as `ds[i]` gives them
-    for a dataset opened with `video_backend=backend`."""
+) -> Iterator[tuple[int, int, dict[str, torch.Tensor]]]:
+    """(dataset index, episode index, {camera: (C, H, W) float frame}) for indices lo..hi-1, the
+    frames as `ds[i]` gives them for a dataset opened with `video_backend=backend`."""
     table = ds.hf_dataset.select_columns(["timestamp", "episode_index"])[lo:hi]
     stamps = [float(t) for t in table["timestamp"]]
     episodes = [int(e) for e in table["episode_index"]]
@@ -44,5 +43,5 @@ def frames_in_order(
                 path, [offset + t for t in stamps[start:end]], ds.tolerance_s, backend
             )
         for j in range(end - start):
-            yield lo + start + j, {cam: decoded[cam][j] for cam in cameras}
+            yield lo + start + j, ep, {cam: decoded[cam][j] for cam in cameras}
         start = end

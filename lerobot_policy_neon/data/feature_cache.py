@@ -62,26 +62,31 @@ def dataset_fingerprint(root: str | Path) -> str:
     return h.hexdigest()[:16]
 
 
-def _batches(ds, cfg, lo: int, hi: int, batch_size: int, by_episode: bool):
-    """(frames (B, [T,] V, C, H, W) resized, episode indices, tasks) for dataset frames lo..hi-1.
-    `by_episode`: per-frame caches read each episode's frames in one decode (data/episode_frames.py);
-    tasks are then not read (per-frame features do not depend on them)."""
+def _frame_items(ds, cameras: list[str], lo: int, hi: int, by_episode: bool):
+    """(episode index, {camera: frame or window}, task) per dataset frame lo..hi-1. `by_episode`:
+    per-frame caches read each episode's frames in one decode (data/episode_frames.py); the task is
+    then not read (per-frame features do not depend on it)."""
     if by_episode:
-        stream = frames_in_order(ds, cfg.cameras, lo, hi)
-        episodes = ds.hf_dataset.select_columns(["episode_index"])[lo:hi]["episode_index"]
-        for start in range(lo, hi, batch_size):
-            got = [next(stream)[1] for _ in range(min(batch_size, hi - start))]
-            frames = torch.stack(
-                [torch.stack([resize_frames(g[c], cfg.image_size) for c in cfg.cameras], dim=-4) for g in got]
-            )
-            yield frames, [int(e) for e in episodes[start - lo : start - lo + len(got)]], None
+        for _, episode, frames in frames_in_order(ds, cameras, lo, hi):
+            yield episode, frames, None
         return
+    for i in range(lo, hi):
+        item = ds[i]
+        yield int(item["episode_index"]), {c: item[c] for c in cameras}, item["task"]
+
+
+def _batches(ds, cfg, lo: int, hi: int, batch_size: int, by_episode: bool):
+    """(frames (B, [T,] V, C, H, W) resized, episode indices, tasks) for dataset frames lo..hi-1."""
+    items = _frame_items(ds, cfg.cameras, lo, hi, by_episode)
     for start in range(lo, hi, batch_size):
-        items = [ds[i] for i in range(start, min(start + batch_size, hi))]
+        got = [next(items) for _ in range(min(batch_size, hi - start))]
         frames = torch.stack(
-            [torch.stack([resize_frames(it[c], cfg.image_size) for c in cfg.cameras], dim=-4) for it in items]
+            [
+                torch.stack([resize_frames(f[c], cfg.image_size) for c in cfg.cameras], dim=-4)
+                for _, f, _ in got
+            ]
         )
-        yield frames, [int(it["episode_index"]) for it in items], [it["task"] for it in items]
+        yield frames, [e for e, _, _ in got], [t for _, _, t in got]
 
 
 def cache_identity(
