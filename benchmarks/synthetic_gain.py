@@ -218,7 +218,7 @@ def main() -> None:
     ap.add_argument("--fresh", action="store_true", help="delete --work first")
     ap.add_argument("--work", default="outputs/synthetic_gain")
     args = ap.parse_args()
-    backbone = _quick(args) if args.quick else "torchvision:mobilenet_v2"
+    backbone = _quick(args) if args.quick else PRESET["backbone"]
     work = Path(args.work)
     if args.fresh:
         shutil.rmtree(work, ignore_errors=True)

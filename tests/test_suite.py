@@ -92,6 +92,18 @@ def test_touching_a_wrong_object_fails_at_once():
     assert episode.steps < env.task_obj.max_steps
 
 
+def test_long_task_demos_push_well_past_the_line_and_lift_out_of_the_row():
+    """The demonstrations a policy imitates leave a clear margin (a learner that pushes a little short
+    still crosses) and no hand sweeps through the row on its way to the marker (those seeds once failed)."""
+    from lerobot_policy_neon.sim.tasks.base import body_pos
+
+    env = NeonG1Env(task="push_then_touch", cameras=())
+    expert = ExpertActor(env)
+    for seed in (5010, 5017, 5061, *SEEDS):
+        assert run_episode(env, expert, seed).success, seed
+        assert body_pos(env.data, env.task_obj.block)[0] - env.task_obj.line_x > 0.02, seed
+
+
 def test_same_scene_other_instruction_and_language_blind_guesses():
     env = NeonG1Env(task="touch_object", cameras=())
     obs, _ = env.reset(seed=5)

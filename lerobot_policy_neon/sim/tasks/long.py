@@ -10,6 +10,7 @@ from .base import (
     COLORS,
     HOLD_STEPS,
     REACH_TOL,
+    READY,
     TABLE_TOP,
     Hold,
     Task,
@@ -23,6 +24,9 @@ from .objects import Disturbance, place_row
 from .skills import PushSkill
 
 BLOCKS = tuple(f"block_{c}" for c in COLORS)
+# where the expert aims the block's centre beyond the line (m): a clear margin, so a policy that
+# pushes a little short of its demonstrations still crosses it (at 1.5 cm the block stopped 1.0-1.4 cm past)
+PAST_LINE = 0.04
 
 
 class PushThenTouch(Task):
@@ -56,7 +60,7 @@ class PushThenTouch(Task):
         self.pushed = False  # stage 1 done (latched)
         self.push_hold, self.touch_hold, self.early = Hold(3), Hold(HOLD_STEPS), Hold(2)
         self.others = Disturbance(b for b in BLOCKS if b != self.block)
-        self.skill = PushSkill(self.block, (self.line_x + 0.015, self.placed[self.block][1]))
+        self.skill = PushSkill(self.block, (self.line_x + PAST_LINE, self.placed[self.block][1]))
 
     def slots(self):
         return {"color": self.color}
@@ -91,7 +95,13 @@ class PushThenTouch(Task):
     def plan(self, model, data):
         if not self.pushed:
             return self.skill.plan(model, data)
-        return Waypoints(**{nearest_hand(self.marker): self.marker})
+        toucher, targets = nearest_hand(self.marker), {}
+        for side in ("left", "right"):  # a hand low in the row goes straight up before it moves on
+            hand = hand_pos(data, side)
+            if hand[2] < READY[side][2] - 0.02:
+                targets[side] = np.array([hand[0], hand[1], READY[side][2]])
+        targets.setdefault(toucher, self.marker)
+        return Waypoints(**targets)
 
     def info(self):
         return {"color": self.color, "line_x": self.line_x, "marker": self.marker.tolist()}
