@@ -92,16 +92,19 @@ def test_touching_a_wrong_object_fails_at_once():
     assert episode.steps < env.task_obj.max_steps
 
 
-def test_long_task_demos_push_well_past_the_line_and_lift_out_of_the_row():
-    """The demonstrations a policy imitates leave a clear margin (a learner that pushes a little short
-    still crosses) and no hand sweeps through the row on its way to the marker (those seeds once failed)."""
+@pytest.mark.parametrize("task", ["push_object", "push_then_touch"])
+def test_push_demos_cross_the_line_with_a_margin_and_lift_out_of_the_row(task):
+    """The demonstrations a policy imitates leave a clear margin past the line (a learner that pushes
+    a little short still crosses; aimed at 1.5 cm they stopped 0.8-1.4 cm past), and on the long task
+    no hand sweeps through the row on its way to the marker (seeds 5010, 5017, 5061 once did)."""
     from lerobot_policy_neon.sim.tasks.base import body_pos
 
-    env = NeonG1Env(task="push_then_touch", cameras=())
+    env = NeonG1Env(task=task, cameras=())
     expert = ExpertActor(env)
     for seed in (5010, 5017, 5061, *SEEDS):
         assert run_episode(env, expert, seed).success, seed
-        assert body_pos(env.data, env.task_obj.block)[0] - env.task_obj.line_x > 0.02, seed
+        pushed = env.task_obj.block if task == "push_then_touch" else env.task_obj.body
+        assert body_pos(env.data, pushed)[0] - env.task_obj.line_x > 0.02, seed
 
 
 def test_same_scene_other_instruction_and_language_blind_guesses():

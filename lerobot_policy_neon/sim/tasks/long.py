@@ -9,6 +9,7 @@ import numpy as np
 from .base import (
     COLORS,
     HOLD_STEPS,
+    PAST_LINE,
     REACH_TOL,
     READY,
     TABLE_TOP,
@@ -24,9 +25,6 @@ from .objects import Disturbance, place_row
 from .skills import PushSkill
 
 BLOCKS = tuple(f"block_{c}" for c in COLORS)
-# where the expert aims the block's centre beyond the line (m): a clear margin, so a policy that
-# pushes a little short of its demonstrations still crosses it (at 1.5 cm the block stopped 1.0-1.4 cm past)
-PAST_LINE = 0.04
 
 
 class PushThenTouch(Task):
