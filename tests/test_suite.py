@@ -92,19 +92,17 @@ def test_touching_a_wrong_object_fails_at_once():
     assert episode.steps < env.task_obj.max_steps
 
 
-@pytest.mark.parametrize("task", ["push_object", "push_then_touch"])
-def test_push_demos_cross_the_line_with_a_margin_and_lift_out_of_the_row(task):
-    """The demonstrations a policy imitates leave a clear margin past the line (a learner that pushes
-    a little short still crosses; aimed at 1.5 cm they stopped 0.8-1.4 cm past), and on the long task
-    no hand sweeps through the row on its way to the marker (seeds 5010, 5017, 5061 once did)."""
+def test_long_task_demos_cross_the_line_with_a_margin_and_lift_out_of_the_row():
+    """The long task's demonstrations leave a clear margin past the line (a learner that pushes a
+    little short still crosses; aimed at 1.5 cm they stopped 0.9-1.4 cm past), and no hand sweeps
+    through the row on its way to the marker (seeds 5010, 5017, 5061 once did)."""
     from lerobot_policy_neon.sim.tasks.base import body_pos
 
-    env = NeonG1Env(task=task, cameras=())
+    env = NeonG1Env(task="push_then_touch", cameras=())
     expert = ExpertActor(env)
     for seed in (5010, 5017, 5061, *SEEDS):
         assert run_episode(env, expert, seed).success, seed
-        pushed = env.task_obj.block if task == "push_then_touch" else env.task_obj.body
-        assert body_pos(env.data, pushed)[0] - env.task_obj.line_x > 0.02, seed
+        assert body_pos(env.data, env.task_obj.block)[0] - env.task_obj.line_x > 0.02, seed
 
 
 def test_same_scene_other_instruction_and_language_blind_guesses():

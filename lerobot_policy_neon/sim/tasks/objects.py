@@ -12,7 +12,6 @@ import numpy as np
 from .base import (
     HOLD_STEPS,
     MOVED_TOL,
-    PAST_LINE,
     TABLE_TOP,
     Hold,
     Task,
@@ -157,7 +156,7 @@ class PushObject(_NamedObject):
         self.hold = Hold(HOLD_STEPS)
         self.others = Disturbance(b for b in OBJECTS.values() if b != self.body)
         start = self.placed[self.body]
-        self.skill = PushSkill(self.body, (self.line_x + PAST_LINE, start[1]))
+        self.skill = PushSkill(self.body, (self.line_x + 0.015, start[1]))
 
     def crossed(self, data) -> bool:
         return bool(body_pos(data, self.body)[0] > self.line_x)
