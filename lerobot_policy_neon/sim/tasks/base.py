@@ -35,11 +35,6 @@ READY = {"left": np.array([0.16, 0.22, 0.86]), "right": np.array([0.16, -0.22, 0
 HOLD_STEPS = 5  # consecutive control steps a success condition must hold
 REACH_TOL = 0.03  # hand centre to marker centre (m) that counts as touching the marker
 MOVED_TOL = 0.02  # an object displaced more than this (m) has been disturbed
-# where the long task's expert aims the block's centre beyond the line (m): a clear margin, so a
-# policy that pushes a little short of its demonstrations still crosses (aimed at 1.5 cm, the block
-# stopped 0.9-1.4 cm past). push_object keeps 1.5 cm: with 4 cm its suite measured far lower
-# (docs/benchmarks.md, 2026-12-20), cause not isolated.
-PAST_LINE = 0.04
 
 
 def set_free_body(model, data, body: str, pos, quat=(1, 0, 0, 0)) -> None:

@@ -9,7 +9,6 @@ import numpy as np
 from .base import (
     COLORS,
     HOLD_STEPS,
-    PAST_LINE,
     REACH_TOL,
     READY,
     TABLE_TOP,
@@ -25,6 +24,11 @@ from .objects import Disturbance, place_row
 from .skills import PushSkill
 
 BLOCKS = tuple(f"block_{c}" for c in COLORS)
+# where the expert aims the block's centre beyond the line (m): a clear margin, so a policy that
+# pushes a little short of its demonstrations still crosses (aimed at 1.5 cm, the block stopped
+# 0.9-1.4 cm past). push_object keeps 1.5 cm: with 4 cm its suite measured far lower
+# (docs/benchmarks.md, 2026-12-20), cause not isolated.
+PAST_LINE = 0.04
 
 
 class PushThenTouch(Task):
