@@ -11,7 +11,9 @@ the feature cache, one Neon policy (CPU preset) trained with the unchanged `lero
 held-out seeds (5000+) for each task: success with the recorded phrasings, with held-out phrasings,
 counterfactual swaps (same scene, the instruction names something else: success at the named one and
 the follow rate), and a nonsense instruction (recorded). Beside them, on the same seeds: the scripted
-expert, the language-blind expert and chance. A finished suite's report is kept and skipped on a rerun.
+expert, the language-blind expert and chance. A finished suite's report is kept and skipped on a rerun;
+a kept recording is reused only if the sim's code (the tasks and their experts) and the scenes per
+task are those it was recorded with, else it is recorded again (and its cache rebuilt).
 Last line: {"tasks": {"<task>": {"success", "heldout_phrasing", "follow_rate", "expert",
 "language_blind", "chance"}}, "train_minutes": <the longest suite's cache + training>}.
 """
@@ -19,6 +21,7 @@ Last line: {"tasks": {"<task>": {"success", "heldout_phrasing", "follow_rate", "
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import shutil
@@ -36,6 +39,18 @@ PRESET = ROOT / "configs" / "cpu_demo.json"
 BIN = Path(sys.executable).parent
 TRAIN_SEED, EVAL_SEED = 1000, 5000
 QUICK_FAMILIES = ("tiny:torchvision", "tiny:qwen2_5_vl", "tiny:smolvlm")
+
+
+def recording_stamp(episodes: int) -> dict:
+    """What a recording was made with: the sim's code (tasks, experts, physics), scenes per task, seed."""
+    sources = sorted((ROOT / "lerobot_policy_neon" / "sim").rglob("*.py"))
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
+    return {"sim_sha256": digest, "episodes": episodes, "seed": TRAIN_SEED}
+
+
+def kept_recording_is_current(data: Path, stamp: dict) -> bool:
+    made_with = data / "recorded_with.json"
+    return made_with.is_file() and json.loads(made_with.read_text()) == stamp
 
 
 def _policy_args(backbone: str, quick: bool, fusion: str, preset: Path) -> list[str]:
@@ -69,6 +84,12 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
         args.out / f"train_{tag}",
     )
     repo = f"neon/{suite}"
+    stamp = recording_stamp(args.episodes)
+    if data.is_dir() and not kept_recording_is_current(data, stamp):
+        print(f"{data}: recorded with other sim code or settings; recording it again, rebuilding its cache")
+        shutil.rmtree(data)
+        for built in args.out.glob(f"cache_{suite}_*"):  # every family's cache of it
+            shutil.rmtree(built)
     if not (data / "meta" / "info.json").is_file():
         record_suite(
             suite,
@@ -79,6 +100,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
             repo_id=repo,
             every_instruction=True,
         )
+        (data / "recorded_with.json").write_text(json.dumps(stamp))
     cache_s = 0.0  # the cache's build time counts, also when a kept cache is reused
     train_args = _policy_args(backbone, args.quick, args.fusion, args.preset)
     root = data

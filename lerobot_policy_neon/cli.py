@@ -136,6 +136,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="answer up to N queued whole-window requests with one forward (default 1: off; on 2 CPU "
         "cores batching lowered throughput, see benchmarks/serve_load.py; measure on your GPU)",
     )
+    srv.add_argument(
+        "--narrate",
+        action="store_true",
+        help='requests with "narrate": true also get one sentence on what the robot is about to do '
+        "(VLM backbones; GET /narration/<id>)",
+    )
+    srv.add_argument(
+        "--speech",
+        action="store_true",
+        help='and "speech": true speaks it as WAV (Qwen2.5-Omni; implies --narrate)',
+    )
     dep = sub.add_parser("deploy-sim", help="run the sim G1 through client, server and safety layer")
     dep.add_argument("--policy.path", dest="policy_path", required=True)
     dep.add_argument("--task", default="reach_point")
@@ -181,6 +192,8 @@ def main(argv: list[str] | None = None) -> int:
             args.max_body_mb,
             args.max_batch,
             display=args.display,
+            narrate=args.narrate,
+            speech=args.speech,
         )
         return 0
     if args.command == "deploy-sim":

@@ -79,6 +79,16 @@ class NeonConfig(PreTrainedConfig):
     backbone_device_map: str | None = None
     backbone_quantization: str | None = None
     backbone_attn_implementation: str | None = None
+    # Narration (model/narration.py; VLM families): the whole frozen model the backbone was cut from
+    # is kept (its weights shared with the backbone) so it can say in one sentence what the robot is
+    # about to do, greedy, at most `narration_max_tokens`. `speech` (Qwen2.5-Omni only) also loads
+    # the talker and token-to-wave decoder and speaks it as `speaker` (None: the model's default),
+    # at most `speech_max_tokens` codec tokens (50 per second); speech turns narration on.
+    narrate: bool = False
+    speech: bool = False
+    narration_max_tokens: int = 40
+    speech_max_tokens: int = 1000
+    speaker: str | None = None
 
     # Temporal window: frames t - (n_obs_frames - 1) * frame_stride ... t, every `frame_stride`.
     n_obs_frames: int = 4
@@ -218,8 +228,11 @@ class NeonConfig(PreTrainedConfig):
             "flow_layers",
             "audio_tokens",
             "flow_steps",
+            "narration_max_tokens",
+            "speech_max_tokens",
         ):
             _positive(name, getattr(self, name))
+        self.narrate = self.narrate or self.speech
         if self.n_action_steps > self.chunk_size:
             raise ValueError(
                 f"NeonConfig.n_action_steps={self.n_action_steps} must be <= chunk_size={self.chunk_size}"

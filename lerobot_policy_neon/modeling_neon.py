@@ -22,6 +22,7 @@ from .model.backbones import has_pretrained_source
 from .model.backbones.base import resize_frames
 from .model.contrast import contrast_hinge, wrong_instructions
 from .model.frame_window import FrameWindow
+from .model.narration import Narration
 from .model.network import SAVED_PROCESSOR_DIR, NeonNetwork, family
 
 TASK = "task"
@@ -129,6 +130,32 @@ class NeonPolicy(PreTrainedPolicy):
             chunk = self.model.sample(memory, mask, cond)[:, : self.config.n_action_steps]
             self._action_queue.extend(chunk.transpose(0, 1))
         return self._action_queue.popleft()
+
+    @torch.no_grad()
+    def narrate(self, batch: dict[str, Tensor], speech: bool = False) -> Narration:
+        """One sentence on what the robot is about to do, for the batch's first sample, from the
+        frozen model the backbone was cut from (model/narration.py); `speech` also speaks it
+        (Qwen2.5-Omni loaded with speech=True). A single live frame is narrated with the window
+        `select_action` keeps (the frame repeated before it has one). Actions are not touched."""
+        if not self.config.narrate:
+            raise ValueError(
+                "this policy was built with narrate=False: load it with narrate=True (VLM families; "
+                "`neon serve --narrate`, or NeonConfig.narrate)"
+            )
+        self.model._ensure_backbone()
+        _, text = self._state_and_text(batch)
+        if self._is_live(batch) and len(self._frames):
+            frames = torch.stack(self._frames.picked(), dim=1)
+        elif self._is_live(batch):
+            frame = torch.stack(
+                [resize_frames(batch[k], self.config.image_size) for k in self.config.cameras], 1
+            )
+            frames = frame[:, None].expand(-1, self.config.n_obs_frames, *frame.shape[1:])
+        else:
+            frames = self._inputs(batch, live=False)[0]
+        audio = self._audio(batch) if self.model.native_audio else None
+        narrator = self.model.backbone.narrator
+        return narrator.narrate(frames[:1], text[0], None if audio is None else audio[:1], speech=speech)
 
     def decoder_inputs(self, batch: dict[str, Tensor], live: bool = False) -> tuple[Tensor, Tensor, Tensor]:
         """What the head decodes from: memory tokens (B, N, d), their mask, and the conditioning

@@ -18,7 +18,13 @@ from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
 CAM = "observation.images.ego_view"
 
 
-def save_tiny_checkpoint(path, head_type: str = "golf", eef_and_lidar: bool = False):
+def save_tiny_checkpoint(
+    path,
+    head_type: str = "golf",
+    eef_and_lidar: bool = False,
+    backbone: str = "tiny:torchvision",
+    image_size: int = 64,
+):
     """With `eef_and_lidar`, the policy requires `observation.eef_state` and `observation.lidar`."""
     torch.manual_seed(0)
     inp, out = features()
@@ -28,8 +34,8 @@ def save_tiny_checkpoint(path, head_type: str = "golf", eef_and_lidar: bool = Fa
         inp["observation.lidar"] = PolicyFeature(FeatureType.STATE, (128, 4))
         extra = {"use_eef_state": True, "use_lidar": True, "required_modalities": ["eef_state", "lidar"]}
     cfg = NeonConfig(
-        backbone="tiny:torchvision",
-        image_size=64,
+        backbone=backbone,
+        image_size=image_size,
         hidden_dim=64,
         n_heads=4,
         device="cpu",

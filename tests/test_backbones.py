@@ -176,69 +176,28 @@ def test_unknown_tiny_and_torchvision_arch():
     class Cfg:
         backbone, backbone_family, backbone_revision = "torchvision:vgg11", None, None
         text_encoder, pretrained_backbone_weights, token_pool, text_tokens = "tiny:bert", False, 1, True
+        narrate = False
 
     with pytest.raises(ValueError, match="mobilenet_v2"):
         build_backbone(Cfg)
 
 
-def _tiny_full_omni(thinker_config):
-    """A whole Qwen2.5-Omni (thinker + talker + token2wav), tiny, as the Hub checkpoints ship it."""
-    from transformers import Qwen2_5OmniConfig, Qwen2_5OmniForConditionalGeneration
+def _save_full_omni(path):
+    """A whole Qwen2.5-Omni (thinker + talker + token2wav + voices), tiny, as the Hub checkpoints ship it."""
+    from transformers import Qwen2_5OmniForConditionalGeneration
 
-    rope = {"rope_type": "default", "rope_theta": 1e6, "mrope_section": [2, 2, 4]}
-    talker = dict(
-        vocab_size=64,
-        hidden_size=32,
-        intermediate_size=64,
-        num_hidden_layers=1,
-        num_attention_heads=2,
-        num_key_value_heads=1,
-        embedding_size=64,
-        head_dim=16,
-        rope_parameters=rope,
-    )
-    dit = dict(
-        hidden_size=32,
-        num_hidden_layers=1,
-        num_attention_heads=2,
-        ff_mult=1,
-        emb_dim=16,
-        head_dim=16,
-        repeats=2,
-        num_embeds=64,
-        mel_dim=8,
-        enc_dim=16,
-        enc_emb_dim=16,
-        enc_channels=[16, 16, 16, 16, 32],
-        enc_kernel_sizes=[5, 3, 3, 3, 1],
-        enc_dilations=[1, 2, 3, 4, 1],
-        enc_attention_channels=8,
-        enc_res2net_scale=2,
-        enc_se_channels=8,
-    )
-    vocoder = dict(
-        mel_dim=8,
-        upsample_initial_channel=16,
-        resblock_kernel_sizes=[3],
-        resblock_dilation_sizes=[[1, 3, 5]],
-        upsample_rates=[2],
-        upsample_kernel_sizes=[4],
-    )
-    cfg = Qwen2_5OmniConfig(
-        thinker_config=thinker_config.to_dict(),
-        talker_config=talker,
-        token2wav_config=dict(dit_config=dit, bigvgan_config=vocoder),
-    )
-    return Qwen2_5OmniForConditionalGeneration(cfg)
-
-
-def test_omni_checkpoint_loads_the_thinker_only(tmp_path):
     cls = _hf_family_class("qwen2_5_omni")
     torch.manual_seed(0)
     proc = cls.tiny_processor()
-    full = _tiny_full_omni(cls.tiny_config(proc))
-    full.save_pretrained(tmp_path)
-    proc.save_pretrained(tmp_path)
+    full = Qwen2_5OmniForConditionalGeneration(cls.tiny_speech_config(cls.tiny_config(proc)))
+    full.save_pretrained(path)
+    proc.save_pretrained(path)
+    torch.save(cls.tiny_speakers(full.config), path / "spk_dict.pt")
+    return full
+
+
+def test_omni_checkpoint_loads_the_thinker_only(tmp_path):
+    full = _save_full_omni(tmp_path)
     assert detect_family(str(tmp_path)) == "qwen2_5_omni"
     bb = build_backbone(NeonConfig(backbone=str(tmp_path), image_size=56, select_layer=2))
     names = [n for n, _ in bb.named_modules()]
@@ -246,6 +205,20 @@ def test_omni_checkpoint_loads_the_thinker_only(tmp_path):
     for key, value in bb.model.model.state_dict().items():  # the language model came from thinker.*
         if key.startswith("layers.") or key.startswith("embed"):
             torch.testing.assert_close(value, full.thinker.model.state_dict()[key], atol=0, rtol=0)
+
+
+def test_omni_checkpoint_with_speech_loads_talker_and_voices_beside_the_cut_thinker(tmp_path):
+    full = _save_full_omni(tmp_path)
+    bb = build_backbone(
+        NeonConfig(backbone=str(tmp_path), image_size=56, select_layer=2, speech=True, speech_max_tokens=20)
+    )
+    assert not any("talker" in n or "token2wav" in n for n, _ in bb.named_modules())  # not the policy's
+    assert bb.narrator.speaks and bb.narrator.speaker == "tiny"  # the checkpoint's only voice
+    talker = bb.narrator.generator.talker.state_dict()
+    for key, value in full.talker.state_dict().items():
+        torch.testing.assert_close(talker[key], value, atol=0, rtol=0)
+    said = bb.narrator.narrate(torch.rand(1, 4, 1, 3, 56, 56), "wave hello", speech=True)
+    assert said.audio is not None and len(said.audio) > 0
 
 
 @pytest.mark.parametrize("family", HF_FAMILIES)

@@ -33,3 +33,26 @@ def test_language_quick_covers_each_family_with_its_baselines(tmp_path):
         assert row["expert"] == 1.0 and row["chance"] == 0.25
     assert set(report["train_minutes_per_suite"]) == {f"g1_object/{f}" for f in FAMILIES}
     assert "| nonsense: nothing / own / another |" in proc.stdout
+
+
+def test_a_kept_recording_is_reused_only_with_the_sim_code_it_was_made_with(tmp_path, monkeypatch):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("language_bench", ROOT / "benchmarks" / "language.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    stamp = bench.recording_stamp(300)
+    assert not bench.kept_recording_is_current(tmp_path, stamp)  # no stamp: an older or broken recording
+    (tmp_path / "recorded_with.json").write_text(json.dumps(stamp))
+    assert bench.kept_recording_is_current(tmp_path, stamp)
+    assert not bench.kept_recording_is_current(tmp_path, bench.recording_stamp(100))
+    sim = tmp_path / "repo" / "lerobot_policy_neon" / "sim"  # the same files, one expert line changed
+    for src in (ROOT / "lerobot_policy_neon" / "sim").rglob("*.py"):
+        dst = sim / src.relative_to(ROOT / "lerobot_policy_neon" / "sim")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        dst.write_bytes(src.read_bytes())
+    monkeypatch.setattr(bench, "ROOT", tmp_path / "repo")
+    assert bench.recording_stamp(300) == stamp
+    long_task = sim / "tasks" / "long.py"
+    long_task.write_text(long_task.read_text().replace("PAST_LINE = ", "PAST_LINE = 0.001 + "))
+    assert bench.recording_stamp(300) != stamp

@@ -7,14 +7,26 @@ import json
 from pathlib import Path
 
 
-def load_policy(ckpt: str | Path, device: str = "cpu"):
-    """A Neon checkpoint and its saved pre/post-processors, as lerobot-eval loads them."""
+def load_policy(ckpt: str | Path, device: str = "cpu", **overrides):
+    """A Neon checkpoint and its saved pre/post-processors, as lerobot-eval loads them.
+    `overrides`: NeonConfig fields that change how it runs, not what it learned (`narrate=True`)."""
+    from lerobot.configs.policies import PreTrainedConfig
     from lerobot.processor import PolicyProcessorPipeline
     from lerobot.processor.converters import policy_action_to_transition, transition_to_policy_action
 
     from .. import modeling_neon
 
-    policy = modeling_neon.NeonPolicy.from_pretrained(str(ckpt))
+    config = None
+    if overrides:
+        config = PreTrainedConfig.from_pretrained(str(ckpt))
+        for name, value in overrides.items():
+            if not hasattr(config, name):
+                raise AttributeError(f"load_policy: NeonConfig has no field {name!r}")
+            setattr(config, name, value)
+        config.__post_init__()  # re-validated (and speech turns narration on)
+        if Path(ckpt).is_dir():
+            config.pretrained_path = Path(ckpt)
+    policy = modeling_neon.NeonPolicy.from_pretrained(str(ckpt), config=config)
     policy.to(device).eval()
     pre = PolicyProcessorPipeline.from_pretrained(
         str(ckpt),

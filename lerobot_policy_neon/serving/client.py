@@ -8,7 +8,8 @@ request was in flight are skipped (latency compensation). When a new chunk arriv
 one still runs, the two are blended over `blend_s` seconds: `linear`, `exp` (time constant
 blend_s / 3), `step` (switch at once), or `rtc` (the server continues the old chunk's unexecuted
 prefix itself, then switch). Network errors never raise into the control loop: `action()` returns
-None when it has nothing valid, and the safety layer holds or damps.
+None when it has nothing valid, and the safety layer holds or damps. Narration (a server started with
+`--narrate`): `request_narration()` makes the next chunk request ask for it, `narration()` fetches it.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import msgpack
 import numpy as np
 
 from ..model.frame_window import FrameWindow
+from .narration import NarrationReply
 from .wire import ENCODINGS, MSGPACK, encode_frame
 
 log = logging.getLogger("neon.client")
@@ -99,6 +101,8 @@ class NeonClient:
         self._obs: dict | None = None
         self._last_window_t: float | None = None
         self._inflight = False
+        self._narration_ask: dict | None = None  # what the next chunk request asks for besides
+        self.narration_id: str | None = None  # the latest narration the server started
         self.latencies_s: list[float] = []
         self.errors: list[str] = []
 
@@ -153,11 +157,40 @@ class NeonClient:
             alpha = 1.0 - math.exp(-3.0 * max(dt, 0.0) / self.blend_s)
         return alpha * new + (1 - alpha) * old
 
+    def request_narration(self, speech: bool = False) -> None:
+        """The next chunk request also asks the server to narrate (and speak, with `speech`); the
+        chunk is not delayed by it. Fetch the result with `narration()`."""
+        self._narration_ask = {"narrate": True, "speech": speech}
+
+    def narration(self, wait_s: float = 30.0) -> NarrationReply | None:
+        """The latest narration the server started, waiting up to `wait_s` for it to be done; None
+        if it is still being made. Errors are raised (this is not the control loop)."""
+        if self.narration_id is None:
+            raise RuntimeError(
+                "no narration was asked for: call request_narration() or predict_chunk(narrate=True)"
+            )
+        r = self.http.get(
+            f"{self.url}/narration/{self.narration_id}", params={"wait": wait_s}, timeout=wait_s + 10.0
+        )
+        if r.status_code == 202:
+            return None
+        r.raise_for_status()
+        doc = msgpack.unpackb(r.content, raw=False)
+        return NarrationReply(
+            doc["narration"], doc["narration_ms"], doc.get("narration_audio"), doc.get("sample_rate")
+        )
+
     def predict_chunk(
-        self, frames: dict[str, np.ndarray], state: np.ndarray, task: str | None = None
+        self,
+        frames: dict[str, np.ndarray],
+        state: np.ndarray,
+        task: str | None = None,
+        narrate: bool = False,
+        speech: bool = False,
     ) -> np.ndarray:
         """One synchronous request outside the control loop (e.g. a chunk-returning policy API): push
         the frames into the windows, ask for a chunk, return it (steps x actions, physical units).
+        With `narrate` (`speech`) the server also starts a narration: `narration()` fetches it.
         Unlike `action`, errors are raised."""
         with self._lock:
             for cam, frame in frames.items():
@@ -173,7 +206,11 @@ class NeonClient:
                 "observation.state": np.asarray(state, dtype=np.float64).tolist(),
             },
         }
-        actions = np.asarray(self._post("/predict", body)["actions"], dtype=np.float64)
+        if narrate or speech:
+            body |= {"narrate": True, "speech": speech}
+        doc = self._post("/predict", body)
+        self._note_narration(doc)
+        actions = np.asarray(doc["actions"], dtype=np.float64)
         if actions.ndim != 2 or actions.shape[1] != len(self.names) or not np.isfinite(actions).all():
             raise ValueError(f"bad chunk from the server: shape {actions.shape}")
         return actions
@@ -198,8 +235,11 @@ class NeonClient:
             }
             if prefix is not None:
                 body["rtc"] = prefix
+            ask, self._narration_ask = self._narration_ask, None
+            body |= ask or {}
             t_send = time.perf_counter()
             doc = self._post("/predict", body)
+            self._note_narration(doc)
             latency = time.perf_counter() - t_send
             actions = np.asarray(doc["actions"], dtype=np.float64) if doc else None
             if (
@@ -218,6 +258,12 @@ class NeonClient:
             log.warning("chunk request failed: %s", err)
         finally:
             self._inflight = False
+
+    def _note_narration(self, doc: dict | None) -> None:
+        if doc and "narration_id" in doc:
+            self.narration_id = doc["narration_id"]
+        elif doc and "narration_error" in doc:
+            self.errors.append(f"narration: {doc['narration_error']}")
 
     def _rtc_prefix(self, t: float) -> dict | None:
         cur = self._current

@@ -2,7 +2,9 @@
 
 One model worker thread takes requests from a bounded queue (a full queue answers 503 at once);
 with `max_batch` > 1 it answers the requests that queued up while it was busy with one batched
-forward (`batching.py`). Single frames join their caller's frame window (`sessions.py`). The event
+forward (`batching.py`). Single frames join their caller's frame window (`sessions.py`). A request
+with `"narrate": true` (`"speech": true`) also starts a narration on a thread of its own
+(`narration_jobs.py`): the chunk is answered when ready, with a `narration_id` to GET. The event
 loop only parses, validates and answers. Loopback by default; a bearer token is required to bind
 anywhere else. Malformed requests get a 4xx naming the field; pickle never crosses the wire.
 """
@@ -10,6 +12,7 @@ anywhere else. Malformed requests get a 4xx naming the field; pickle never cross
 from __future__ import annotations
 
 import asyncio
+import base64
 import hmac
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -24,9 +27,11 @@ from .access import check_bind
 from .batching import MicroBatcher, model_thread
 from .live_view import LiveView
 from .metrics import CONTENT_TYPE, ServerMetrics
+from .narration import wav_bytes
+from .narration_jobs import NarrationJobs, NarratorBusy
 from .observation_decode import decode_observation, decode_vector
 from .sessions import SessionWindows, session_id
-from .wire import JSON, WireError, decode_body, encode_body
+from .wire import JSON, MSGPACK, WireError, decode_body, encode_body
 
 
 class PolicyWorker:
@@ -41,6 +46,9 @@ class PolicyWorker:
         same = self.state_dim == len(self.names)  # the G1 state lists the commanded joints' positions
         self.state_names = self.names if same else [f"state_{i}" for i in range(self.state_dim)]
         self.image_size = cfg.image_size
+        self.narrates, self.speaks = cfg.narrate, cfg.speech
+        if self.narrates:  # built here, so the narrator thread never races the model thread to build it
+            policy.model._ensure_backbone()
 
     def health(self) -> dict:
         cfg = self.policy.config
@@ -64,6 +72,8 @@ class PolicyWorker:
             "state_dim": self.state_dim,
             "modalities": modalities,
             "supports_rtc": self.policy.supports_rtc(),
+            "narrates": self.narrates,
+            "speaks": self.speaks,
         }
 
     def decode(self, doc: dict) -> dict:
@@ -93,6 +103,37 @@ class PolicyWorker:
             rows = [decode_vector(f"rtc.prefix[{i}]", row, len(self.names)) for i, row in enumerate(prefix)]
             obs["rtc"] = {"prefix": torch.stack(rows), "inference_delay": delay}
         return obs
+
+    def narration_request(self, doc: dict) -> bool | None:
+        """None when the request asks for no narration, else whether it asks for speech too."""
+        asked = {k: doc.get(k, False) for k in ("narrate", "speech")}
+        for key, value in asked.items():
+            if not isinstance(value, bool):
+                raise WireError(key, f"must be true or false, got {type(value).__name__}")
+        if asked["speech"] and not self.speaks:
+            raise WireError(
+                "speech", "this server does not speak: start it with `neon serve --speech` (Qwen2.5-Omni)"
+            )
+        if asked["narrate"] and not self.narrates:
+            raise WireError(
+                "narrate",
+                "this server does not narrate: start it with `neon serve --narrate` (VLM backbones)",
+            )
+        return asked["speech"] if asked["narrate"] or asked["speech"] else None
+
+    @torch.no_grad()
+    def narrate(self, obs: dict, speech: bool) -> dict:
+        """Runs on the narrator thread; the same preprocessing as `predict`."""
+        obs = self.stacked_windows({k: v for k, v in obs.items() if k != "rtc"})
+        batch = {k: (v[None] if isinstance(v, torch.Tensor) else [v]) for k, v in obs.items()}
+        said = self.policy.narrate(self.pre(self.scaled_frames(batch)), speech=speech)
+        out = {"status": "done", "narration": said.text, "narration_ms": round(1e3 * said.seconds, 3)}
+        if said.audio is not None:
+            out |= {
+                "narration_audio": wav_bytes(said.audio, said.sample_rate),
+                "sample_rate": said.sample_rate,
+            }
+        return out
 
     def reset(self) -> None:
         self.policy.reset()
@@ -211,6 +252,7 @@ def build_app(
     metrics = ServerMetrics(model.batch_sizes, net.frame_memo if net.streams_frames else None)
     slots = asyncio.Semaphore(queue_size)
     started = time.perf_counter()
+    narrations = NarrationJobs(worker.narrate) if worker.narrates else None
 
     def error(status: int, message: str, field_name: str | None = None) -> web.Response:
         body = {"error": message, **({"field": field_name} if field_name else {})}
@@ -262,12 +304,20 @@ def build_app(
         t_read = time.perf_counter()
         doc = decode_body(body, request.headers.get("Content-Type", JSON))
         obs, session = worker.decode(doc), session_id(doc)
+        speech = worker.narration_request(doc)
         if slots.locked():
             return error(503, f"busy: {queue_size} requests already queued")
         obs = windows.complete(session, obs)  # a single frame joins its caller's window
         t_decoded = time.perf_counter()
+        narration = {}
+        if speech is not None:  # started before the chunk, answered after it
+            try:
+                narration = {"narration_id": narrations.submit(dict(obs), speech)}
+            except NarratorBusy as err:
+                narration = {"narration_error": str(err)}
         async with slots:
             out = await model.submit(obs)
+        out = {**out, **narration}
         t_answered = time.perf_counter()
         data, ctype = encode_body(
             out, request.headers.get("Accept") or request.headers.get("Content-Type", JSON)
@@ -285,9 +335,38 @@ def build_app(
             view_thread.submit(log_request, view, worker, t0 - started, frames, obs, out, latency)
         return web.Response(body=data, content_type=ctype, headers={"Server-Timing": server_timing(timing)})
 
+    async def narration(request: web.Request) -> web.Response:
+        """GET /narration/<id>?wait=<s>: 200 with the narration, 202 while it is being made."""
+        if narrations is None:
+            raise WireError(
+                "narrate", "this server does not narrate: start it with `neon serve --narrate`", 404
+            )
+        job = request.match_info["id"]
+        try:
+            wait_s = min(60.0, max(0.0, float(request.query.get("wait", 0))))
+        except ValueError:
+            raise WireError("wait", "must be a number of seconds") from None
+        try:
+            done = await narrations.result(job, wait_s)
+        except KeyError:
+            raise WireError(
+                "id", f"no narration {job!r} (unknown, or forgotten: the last 32 are kept)", 404
+            ) from None
+        except Exception as err:  # the narration itself failed: say why, the server goes on
+            return error(500, f"narration failed: {type(err).__name__}: {err}")
+        if done is None:
+            return web.json_response({"status": "pending"}, status=202)
+        accept = request.headers.get("Accept", JSON)
+        if "narration_audio" in done and not accept.startswith(MSGPACK):  # JSON carries bytes as base64
+            done = {**done, "narration_audio": base64.b64encode(done["narration_audio"]).decode()}
+        data, ctype = encode_body(done, accept)
+        return web.Response(body=data, content_type=ctype)
+
     async def not_found(_: web.Request) -> web.Response:
         raise WireError(
-            "path", "unknown endpoint; use GET /health, GET /metrics, POST /predict, POST /reset", 404
+            "path",
+            "unknown endpoint; use GET /health, GET /metrics, POST /predict, POST /reset, GET /narration/<id>",
+            404,
         )
 
     app = web.Application(middlewares=[guard], client_max_size=int(max_body_mb * 2**20))
@@ -295,10 +374,13 @@ def build_app(
     app.router.add_get("/metrics", metrics_view)
     app.router.add_post("/reset", reset)
     app.router.add_post("/predict", predict)
+    app.router.add_get("/narration/{id}", narration)
     app.router.add_route("*", "/{tail:.*}", not_found)
 
     async def stop_worker(_: web.Application) -> None:
         model.shutdown()
+        if narrations is not None:
+            narrations.shutdown()
         if view_thread is not None:
             view_thread.shutdown(wait=True)  # every answered request is logged before the view closes
 
@@ -316,13 +398,17 @@ def serve(
     max_body_mb: float = 16,
     max_batch: int = 1,
     display: str | None = None,
+    narrate: bool = False,
+    speech: bool = False,
 ) -> None:
-    """`display`: "" opens a rerun viewer, "<file>.rrd" records to a file (serving/live_view.py)."""
+    """`display`: "" opens a rerun viewer, "<file>.rrd" records to a file (serving/live_view.py);
+    `narrate` / `speech`: load the policy so that it can narrate (VLM families) / speak (Omni)."""
     check_bind(host, token)
     from ..evaluation.checkpoint import load_policy
 
     executor = model_thread()  # loads the policy and then runs it (see model_thread)
-    policy, pre, post = executor.submit(load_policy, policy_path, device).result()
+    extra = {k: True for k, on in (("narrate", narrate), ("speech", speech)) if on}
+    policy, pre, post = executor.submit(load_policy, policy_path, device, **extra).result()
     app = build_app(
         PolicyWorker(policy, pre, post, str(policy_path)),
         token=token,

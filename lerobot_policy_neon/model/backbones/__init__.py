@@ -72,6 +72,11 @@ def build_backbone(cfg, saved_processor: str | None = None) -> Backbone:
 
 def _build(cfg, saved_processor: str | None) -> Backbone:
     family = cfg.backbone_family or detect_family(cfg.backbone, cfg.backbone_revision)
+    if family == "torchvision" and cfg.narrate:
+        raise ValueError(
+            f"narrate=True needs a language model to narrate with; {cfg.backbone} (torchvision family) "
+            f"has none: use a VLM family ({', '.join(FAMILIES[1:])}) or narrate=False"
+        )
     if family == "torchvision":
         from .torchvision_cnn import TorchvisionBackbone
 
@@ -108,7 +113,19 @@ def _build(cfg, saved_processor: str | None) -> Backbone:
         attn_implementation=cfg.backbone_attn_implementation,
         saved_processor=saved_processor,
         features=cfg.backbone_features,
+        narration=_narration(cfg),
     )
+
+
+def _narration(cfg) -> dict | None:
+    if not cfg.narrate:
+        return None
+    return {
+        "speech": cfg.speech,
+        "max_tokens": cfg.narration_max_tokens,
+        "speech_tokens": cfg.speech_max_tokens,
+        "speaker": cfg.speaker,
+    }
 
 
 def has_pretrained_source(cfg) -> bool:

@@ -15,6 +15,7 @@ import torch
 from torch import Tensor, nn
 from transformers import AutoProcessor
 
+from ..narration import Narrator, share_weights
 from .base import Backbone
 
 DTYPES = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}
@@ -51,6 +52,9 @@ class HFVideoBackbone(Backbone):
     tiny_id = ""
     model_class = None  # the transformers class whose from_pretrained loads the checkpoint
     prompt_prefix = "<|im_start|>user\n"  # chat boilerplate before the media: masked out
+    answer_prefix = "<|im_start|>assistant\n"  # opens the model's turn when it narrates
+    speech_class = None  # the class that also loads a talker and a speech decoder (Omni)
+    narrator: Narrator | None = None  # set when the backbone narrates
     default_layer_fraction = 0.5  # select_layer=None -> this fraction of the decoder depth
     min_select_layer = 1
 
@@ -69,8 +73,18 @@ class HFVideoBackbone(Backbone):
         truncate: bool = True,
         saved_processor: str | None = None,
         features: str = "language",
+        narration: dict | None = None,
     ):
+        """`narration`: keep the whole model to narrate with (model/narration.py): {"speech": bool,
+        "max_tokens": int, "speech_tokens": int, "speaker": str | None}."""
         super().__init__()
+        speech = bool(narration and narration.get("speech"))
+        if speech and self.speech_class is None:
+            raise ValueError(
+                f"speech=True needs the qwen2_5_omni family (its talker and token-to-wave decoder); "
+                f"{name} is {self.family}"
+            )
+        model_class = self.speech_class if speech else self.model_class
         self.name, self.revision, self.image_size, self.fps = name, revision, image_size, fps
         self.dtype_name = dtype
         if name == self.tiny_id:
@@ -79,15 +93,22 @@ class HFVideoBackbone(Backbone):
                 AutoProcessor.from_pretrained(saved_processor) if saved_processor else self.tiny_processor()
             )
             config = self.tiny_config(self.processor)
-            full = self.model_class._from_config(
+            if speech:
+                config = self.tiny_speech_config(config)
+            full = model_class._from_config(
                 config, dtype=DTYPES[dtype], attn_implementation=attn_implementation
             )
+            if speech:
+                full.speaker_map = self.tiny_speakers(full.config)
             self.pretrained_source = False
         else:
             self.processor = AutoProcessor.from_pretrained(name, revision=revision)
             kw = loading_kwargs(dtype, device_map, quantization, attn_implementation)
-            full = self.model_class.from_pretrained(name, revision=revision, **kw)
+            full = model_class.from_pretrained(name, revision=revision, **kw)
             self.pretrained_source = True
+        whole = full if narration else None
+        if narration:  # the cut below works on a copy of the module tree; `whole` stays whole
+            full = share_weights(full)
         self.model = self.core(full)
         self.features = features
         text_model, text_config = self.text_model(), self.text_config()
@@ -111,6 +132,11 @@ class HFVideoBackbone(Backbone):
         self.hidden_size = int(text_config.hidden_size)
         self._prefix_len = len(self.tokenizer(self.prompt_prefix)["input_ids"])
         self.freeze()
+        if whole is not None:
+            speaker = narration.get("speaker")
+            self.narrator = Narrator(
+                self, whole, narration["max_tokens"], narration["speech_tokens"], speaker
+            )
 
     # ----------------------------------------------------------------- family hooks
     @staticmethod

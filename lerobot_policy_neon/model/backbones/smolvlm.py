@@ -40,6 +40,7 @@ class SmolVLMBackbone(HFVideoBackbone):
     tiny_id = "tiny:smolvlm"
     model_class = SmolVLMForConditionalGeneration
     prompt_prefix = "<|im_start|>User:"
+    answer_prefix = "Assistant:"
 
     def text_model(self):
         return self.model.text_model
