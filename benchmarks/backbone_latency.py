@@ -3,11 +3,16 @@
     python benchmarks/backbone_latency.py [--runs 10]            # every tiny twin on this machine
     python benchmarks/backbone_latency.py --real-size            # on a GPU: random-initialised
                                                                  # Qwen2.5-VL-3B/7B, Qwen3-VL-2B, bf16
+    python benchmarks/backbone_latency.py --real-size --narrate  # and a 40-token narration each
 
 Each family runs in its own subprocess so its peak memory (CPU: max RSS; GPU: max allocated) is its
 own. The workload is one observation: two cameras x 4 frames + an instruction, batch 1, a 16-step
 chunk. Real-size models are built from their architecture configs with random weights (the
-architecture decides the cost, not the weights). Last line: JSON with every figure.
+architecture decides the cost, not the weights). With --narrate the backbone keeps its whole model
+(model/narration.py; peak memory includes it) and a narration of `narration_max_tokens` (40) new
+tokens is timed too (random weights never stop early). Speech at real size is not measured here: it
+needs Qwen2.5-Omni's talker and token-to-wave architecture, which this script does not transcribe.
+Last line: JSON with every figure.
 """
 
 from __future__ import annotations
@@ -109,7 +114,7 @@ def _features(image: int):
     return inp, {"action": PolicyFeature(FeatureType.ACTION, (17,))}
 
 
-def _real_size_policy(name: str, image: int, dtype: str, device: str):
+def _real_size_policy(name: str, image: int, dtype: str, device: str, narrate: bool = False):
     """A Neon policy whose backbone is a random-initialised model of the real architecture."""
 
     from lerobot_policy_neon.configuration_neon import NeonConfig
@@ -126,6 +131,7 @@ def _real_size_policy(name: str, image: int, dtype: str, device: str):
         backbone_dtype=dtype,
         input_features=inp,
         output_features=out,
+        narrate=narrate,
     )
     tiny_cfg = cls.tiny_config
     cls.tiny_config = staticmethod(lambda proc: _scaled(tiny_cfg(proc), text, vision))
@@ -146,22 +152,28 @@ def _scaled(config, text: dict, vision: dict):
     return config
 
 
-def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda") -> dict:
+def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda", narrate: bool = False) -> dict:
     import torch
 
     torch.set_num_threads(2)
     device = device if real_size else "cpu"
     if real_size:
         image = 224
-        policy, cfg = _real_size_policy(key, image, "bfloat16", device)
+        policy, cfg = _real_size_policy(key, image, "bfloat16", device, narrate)
     else:
         from lerobot_policy_neon.configuration_neon import NeonConfig
         from lerobot_policy_neon.modeling_neon import NeonPolicy
 
         backbone, image = TWINS[key]
         inp, out = _features(image)
+        narrate = narrate and key != "torchvision:mobilenet_v2"  # no language model to narrate with
         cfg = NeonConfig(
-            backbone=backbone, image_size=image, device="cpu", input_features=inp, output_features=out
+            backbone=backbone,
+            image_size=image,
+            device="cpu",
+            input_features=inp,
+            output_features=out,
+            narrate=narrate,
         )
         policy = NeonPolicy(cfg).eval()
     batch = _observation(image, device)
@@ -186,6 +198,16 @@ def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda") -> d
             policy.predict_action_chunk(dict(batch))
             sync()
             full.append(time.perf_counter() - t)
+    said = []
+    if narrate:
+        window = {
+            **batch,
+            **{k: batch[k][:, None].expand(-1, cfg.n_obs_frames, -1, -1, -1) for k in cfg.cameras},
+        }
+        for _ in range(max(3, runs // 2) + 1):
+            sync()
+            said.append(policy.narrate(window).seconds)
+            sync()
     peak = (
         torch.cuda.max_memory_allocated() / 2**20
         if device == "cuda"
@@ -199,6 +221,7 @@ def measure_one(key: str, runs: int, real_size: bool, device: str = "cuda") -> d
         "encode_ms_p50": round(1e3 * statistics.median(enc[2:]), 1),
         "predict_chunk_ms_p50": round(1e3 * statistics.median(full[2:]), 1),
         "peak_mem_mb": round(peak),
+        **({"narration_ms_p50": round(1e3 * statistics.median(said[1:]), 1)} if said else {}),
         "device": torch.cuda.get_device_name()
         if device == "cuda"
         else f"cpu ({torch.get_num_threads()} threads)",
@@ -210,16 +233,18 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--real-size", action="store_true", help="random-initialised real sizes on a CUDA GPU")
     ap.add_argument("--device", default="cuda", help="--real-size only: cpu for a (slow) dry run of the path")
+    ap.add_argument("--narrate", action="store_true", help="also time a narration (VLM families)")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(measure_one(args.one, args.runs, args.real_size, args.device)))
+        print(json.dumps(measure_one(args.one, args.runs, args.real_size, args.device, args.narrate)))
         return
     keys = list(REAL) if args.real_size else list(TWINS)
     rows = []
     for key in keys:
         cmd = [sys.executable, __file__, "--one", key, "--runs", str(args.runs)]
         cmd += ["--real-size", "--device", args.device] if args.real_size else []
+        cmd += ["--narrate"] if args.narrate else []
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             print(f"{key}: failed\n{proc.stderr[-2000:]}", file=sys.stderr)
@@ -228,7 +253,9 @@ def main() -> None:
         r = rows[-1]
         print(
             f"{key:<16} hidden {r['hidden_size']:>5}  tokens {r['tokens']:>4}  encode {r['encode_ms_p50']:>8.1f} ms  "
-            f"chunk {r['predict_chunk_ms_p50']:>8.1f} ms  peak {r['peak_mem_mb']:>6} MB  [{r['device']}]",
+            f"chunk {r['predict_chunk_ms_p50']:>8.1f} ms  peak {r['peak_mem_mb']:>6} MB  "
+            + (f"narration {r['narration_ms_p50']:>8.1f} ms  " if "narration_ms_p50" in r else "")
+            + f"[{r['device']}]",
             flush=True,
         )
     print(

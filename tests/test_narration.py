@@ -175,3 +175,15 @@ def test_the_client_asks_for_narration_and_saves_the_speech(speaking_server, tmp
         assert client.narration_id != first and client.narration(wait_s=60).audio is None
     finally:
         client.close()
+
+
+def test_in_process_narration_of_live_frames_reads_the_window_without_feeding_it(omni_ckpt):
+    policy, pre, _ = _load(omni_ckpt, narrate=True)
+    obs = pre(live_batch(1, image=64, seed=1))  # another frame than the step's below
+    assert policy.narrate(obs).tokens >= 1  # before any step: the frame stands for the whole window
+    policy.select_action(pre(live_batch(1, image=64)))
+    held = [f.clone() for f in policy._frames.picked()]
+    queued = len(policy._action_queue)
+    assert policy.narrate(obs).tokens >= 1
+    assert len(policy._action_queue) == queued
+    assert all(torch.equal(a, b) for a, b in zip(held, policy._frames.picked(), strict=True))
