@@ -187,3 +187,18 @@ def test_in_process_narration_of_live_frames_reads_the_window_without_feeding_it
     assert policy.narrate(obs).tokens >= 1
     assert len(policy._action_queue) == queued
     assert all(torch.equal(a, b) for a, b in zip(held, policy._frames.picked(), strict=True))
+
+
+def test_an_omni_that_hears_narrates_with_the_audio_window_too():
+    from test_audio import AUDIO, audio_config, tone
+
+    from lerobot_policy_neon.modeling_neon import NeonPolicy
+
+    cfg = audio_config(backbone="tiny:qwen2_5_omni", image_size=56, speech=True, speech_max_tokens=10)
+    policy = NeonPolicy(cfg).eval()
+    heard = {**live_batch(image=56), AUDIO: tone()}
+    frames = torch.rand(1, 4, 1, 3, 56, 56)
+    inputs = policy.model.backbone.narrator._inputs(frames, "wave", heard[AUDIO][:1], "cpu")
+    assert "input_features" in inputs  # the window went through Omni's audio feature extractor
+    said = policy.narrate(heard, speech=True)
+    assert said.tokens >= 1 and len(said.audio) % CODEC_SAMPLES == 0
