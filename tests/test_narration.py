@@ -118,6 +118,8 @@ def test_served_narration_comes_with_an_id_and_speech_decodes(speaking_server):
     as_json = httpx.get(url, timeout=30).json()  # the same narration, audio as base64
     assert base64.b64decode(as_json["narration_audio"]) == said["narration_audio"]
     assert httpx.get(f"{server.url}/narration/n999", timeout=30).json()["field"] == "id"
+    series = httpx.get(f"{server.url}/metrics", timeout=30).text
+    assert 'path="/narration/{id}"' in series and "n999" not in series  # one series per endpoint
 
 
 def test_the_chunk_is_answered_while_its_narration_is_still_being_made(omni_ckpt):

@@ -220,6 +220,13 @@ def log_request(
     view.chunk(latency_s)
 
 
+def route_label(request: web.Request) -> str:
+    """The route a request matched ("/narration/{id}", "/{tail}" for unknown paths), not its path:
+    one metrics series per endpoint, however many ids or stray paths clients send."""
+    resource = request.match_info.route.resource
+    return resource.canonical if resource is not None else "unmatched"
+
+
 def server_timing(seconds: dict[str, float]) -> str:
     """A W3C Server-Timing header value (durations in ms): where a request's time went on the server."""
     return ", ".join(f"{name};dur={1e3 * max(0.0, s):.3f}" for name, s in seconds.items())
@@ -265,7 +272,7 @@ def build_app(
             given = request.headers.get("Authorization", "")
             if not hmac.compare_digest(given.encode(), f"Bearer {token}".encode()):
                 resp = error(401, "missing or wrong bearer token (Authorization: Bearer <token>)")
-                metrics.observe(request.path, resp.status, None)
+                metrics.observe(route_label(request), resp.status, None)
                 return resp
         try:
             resp = await handler(request)
@@ -276,7 +283,9 @@ def build_app(
                 raise
             resp = error(err.status, err.reason)
         metrics.observe(
-            request.path, resp.status, time.perf_counter() - t0 if request.path == "/predict" else None
+            route_label(request),
+            resp.status,
+            time.perf_counter() - t0 if request.path == "/predict" else None,
         )
         return resp
 
