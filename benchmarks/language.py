@@ -2,7 +2,7 @@
 
     python benchmarks/language.py [--suites g1_object g1_goal g1_long] [--episodes 100] [--steps 2000]
                                   [--eval-episodes 50] [--fusion query+film] [--out outputs/language]
-                                  [--preset configs/cpu_demo.json]
+                                  [--preset configs/cpu_demo.json] [--train-seed 1000]
     python benchmarks/language.py --quick   # tiny twins (CNN and video-language families): the path only
 
 Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record --every-instruction`:
@@ -81,7 +81,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
         args.out / f"cache_{tag}",
-        args.out / f"train_{tag}",
+        args.out / f"train_{tag}{'' if args.train_seed == TRAIN_SEED else f'_seed{args.train_seed}'}",
     )
     repo = f"neon/{suite}"
     stamp = recording_stamp(args.episodes)
@@ -134,7 +134,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
         f"--policy.scheduler_warmup_steps={min(100, args.steps // 10)}",
         f"--policy.scheduler_decay_steps={args.steps}",
         f"--output_dir={train}",
-        f"--seed={TRAIN_SEED}",
+        f"--seed={args.train_seed}",
     ]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL if args.quick else None)
     return train / "checkpoints" / "last" / "pretrained_model", (cache_s + time.perf_counter() - t0) / 60
@@ -170,6 +170,12 @@ def main() -> int:
     ap.add_argument(
         "--preset", type=Path, default=PRESET, help="the training preset (a lerobot-train config)"
     )
+    ap.add_argument(
+        "--train-seed",
+        type=int,
+        default=TRAIN_SEED,
+        help="lerobot-train's seed (the recording keeps its own, 1000): several give a figure's spread",
+    )
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     args.policy = json.loads(args.preset.read_text())["policy"]
@@ -182,6 +188,7 @@ def main() -> int:
         for suite in args.suites:
             tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
             tag += "" if args.preset == PRESET else f"_{args.preset.stem}"
+            tag += "" if args.train_seed == TRAIN_SEED else f"_seed{args.train_seed}"
             done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
             if done.is_file():
                 report = json.loads(done.read_text())
