@@ -204,3 +204,23 @@ def test_an_omni_that_hears_narrates_with_the_audio_window_too():
     assert "input_features" in inputs  # the window went through Omni's audio feature extractor
     said = policy.narrate(heard, speech=True)
     assert said.tokens >= 1 and len(said.audio) % CODEC_SAMPLES == 0
+
+
+def test_a_third_narration_in_progress_is_refused_and_old_ones_are_forgotten():
+    import asyncio
+
+    from lerobot_policy_neon.serving.narration_jobs import NarrationJobs, NarratorBusy
+
+    release = threading.Event()
+    jobs = NarrationJobs(lambda obs, speech: release.wait(30) and {"narration": obs["n"]}, keep=3)
+    first, second = jobs.submit({"n": 1}, False), jobs.submit({"n": 2}, False)
+    with pytest.raises(NarratorBusy, match="2 narrations already in progress"):
+        jobs.submit({"n": 3}, False)
+    assert asyncio.run(jobs.result(first, 0)) is None  # still being made
+    release.set()
+    assert asyncio.run(jobs.result(second, 10)) == {"narration": 2}
+    for n in (4, 5, 6):  # one after another: each is done before the next
+        assert asyncio.run(jobs.result(jobs.submit({"n": n}, False), 10)) == {"narration": n}
+    with pytest.raises(KeyError):
+        asyncio.run(jobs.result(first, 0))  # the oldest finished one made room
+    jobs.shutdown()
