@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
+import subprocess
+import sys
+import time
+from pathlib import Path
 
+import httpx
 import numpy as np
 import torch
 from helpers import features
@@ -81,3 +87,31 @@ def request(encoding="png", binary=False, window=False, state=None) -> dict:
             "observation.state": state if state is not None else [0.1] * 17,
         },
     }
+
+
+@contextlib.contextmanager
+def neon_serve(*args: str):
+    """The real `neon serve` CLI in a subprocess on a free loopback port; yields its URL once
+    /health answers."""
+    from lerobot_policy_neon.serving.background import free_port
+
+    port = free_port()
+    exe = Path(sys.executable).with_name("neon")
+    proc = subprocess.Popen(
+        [str(exe), "serve", *args, f"--port={port}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(120):
+            try:
+                if httpx.get(f"{url}/health").status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.5)
+        yield url
+    finally:
+        proc.terminate()
+        proc.wait(10)

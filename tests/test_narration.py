@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 from helpers import CAM, live_batch, tiny_config
-from serving_helpers import frame, request, save_tiny_checkpoint
+from serving_helpers import frame, neon_serve, request, save_tiny_checkpoint
 
 from lerobot_policy_neon.evaluation.checkpoint import load_policy
 from lerobot_policy_neon.model.backbones import build_backbone
@@ -145,15 +145,25 @@ def test_the_chunk_is_answered_while_its_narration_is_still_being_made(omni_ckpt
         ({"narrate": "yes"}, "narrate", "true or false"),
     ],
 )
-def test_a_server_without_the_option_answers_4xx_naming_it(extra, field, says):
-    import tempfile
+def test_a_server_without_the_option_answers_4xx_naming_it(extra, field, says, tmp_path):
+    ckpt = save_tiny_checkpoint(tmp_path)
+    with ServerThread(build_app(PolicyWorker(*load_policy(ckpt), str(ckpt)))) as server:
+        r = httpx.post(f"{server.url}/predict", json={**request(), **extra}, timeout=30)
+        assert r.status_code == 422 and r.json()["field"] == field and says in r.json()["error"]
+        assert httpx.get(f"{server.url}/narration/n1", timeout=30).status_code == 404
 
-    with tempfile.TemporaryDirectory() as tmp:
-        ckpt = save_tiny_checkpoint(tmp)
-        with ServerThread(build_app(PolicyWorker(*load_policy(ckpt), ckpt))) as server:
-            r = httpx.post(f"{server.url}/predict", json={**request(), **extra}, timeout=30)
-            assert r.status_code == 422 and r.json()["field"] == field and says in r.json()["error"]
-            assert httpx.get(f"{server.url}/narration/n1", timeout=30).status_code == 404
+
+def test_neon_serve_narrate_flag_loads_a_narrating_policy(omni_ckpt):
+    with neon_serve(f"--policy.path={omni_ckpt}", "--narrate") as url:
+        health = httpx.get(f"{url}/health").json()
+        assert health["narrates"] and not health["speaks"]
+        asked = httpx.post(
+            f"{url}/predict", json={**request(window=True), "narrate": True}, timeout=60
+        ).json()
+        done = httpx.get(f"{url}/narration/{asked['narration_id']}", params={"wait": 60}, timeout=90)
+        assert done.status_code == 200 and isinstance(done.json()["narration"], str)
+        refused = httpx.post(f"{url}/predict", json={**request(window=True), "speech": True}, timeout=60)
+        assert refused.status_code == 422 and refused.json()["field"] == "speech"
 
 
 def test_the_client_asks_for_narration_and_saves_the_speech(speaking_server, tmp_path):
@@ -200,7 +210,7 @@ def test_an_omni_that_hears_narrates_with_the_audio_window_too():
     policy = NeonPolicy(cfg).eval()
     heard = {**live_batch(image=56), AUDIO: tone()}
     frames = torch.rand(1, 4, 1, 3, 56, 56)
-    inputs = policy.model.backbone.narrator._inputs(frames, "wave", heard[AUDIO][:1], "cpu")
+    inputs = policy.model.backbone.answer_inputs(frames, "wave", heard[AUDIO][:1], "cpu")
     assert "input_features" in inputs  # the window went through Omni's audio feature extractor
     said = policy.narrate(heard, speech=True)
     assert said.tokens >= 1 and len(said.audio) % CODEC_SAMPLES == 0

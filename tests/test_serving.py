@@ -1,20 +1,16 @@
 """`neon serve` over real HTTP on loopback: endpoints, wire formats, auth, limits, fuzzing."""
 
 import json
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import httpx
 import msgpack
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from serving_helpers import CAM, request, save_tiny_checkpoint
+from serving_helpers import CAM, neon_serve, request, save_tiny_checkpoint
 
 from lerobot_policy_neon.evaluation.checkpoint import load_policy
-from lerobot_policy_neon.serving.background import ServerThread, free_port
+from lerobot_policy_neon.serving.background import ServerThread
 from lerobot_policy_neon.serving.server import PolicyWorker, build_app, serve
 
 MSGPACK = {"Content-Type": "application/msgpack", "Accept": "application/msgpack"}
@@ -217,27 +213,9 @@ def server_for_fuzz(server):
 
 @pytest.mark.slow
 def test_neon_serve_cli(ckpt):
-    port = free_port()
-    exe = Path(sys.executable).with_name("neon")
-    proc = subprocess.Popen(
-        [str(exe), "serve", f"--policy.path={ckpt}", f"--port={port}"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        url = f"http://127.0.0.1:{port}"
-        for _ in range(120):
-            try:
-                if httpx.get(f"{url}/health").status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.5)
+    with neon_serve(f"--policy.path={ckpt}") as url:
         r = httpx.post(f"{url}/predict", json=request(), timeout=30)
         assert r.status_code == 200 and len(r.json()["actions"]) == 16
-    finally:
-        proc.terminate()
-        proc.wait(10)
 
 
 def test_server_timing_header_splits_the_request_time(server):

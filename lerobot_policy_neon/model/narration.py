@@ -78,7 +78,8 @@ class Narrator:
             return self._generate(frames, instruction, audio, speech, device, t0)
 
     def _generate(self, frames, instruction, audio, speech, device, t0) -> Narration:
-        inputs = self._inputs(frames, instruction, audio, device)
+        question = NARRATION_PROMPT.format(instruction=instruction)
+        inputs = self.prompter.answer_inputs(frames, question, audio, device)
         prompt_len = inputs["input_ids"].shape[1]
         tok = self.prompter.tokenizer
         text_kw = dict(max_new_tokens=self.max_tokens, do_sample=False, pad_token_id=tok.pad_token_id)
@@ -99,26 +100,3 @@ class Narrator:
         text = tok.decode(new, skip_special_tokens=True).strip()
         rate = OMNI_SAMPLE_RATE if wave is not None else None
         return Narration(text, len(new), wave, rate, time.perf_counter() - t0)
-
-    def _inputs(self, frames: Tensor, instruction: str, audio: Tensor | None, device) -> dict:
-        bb = self.prompter
-        question = NARRATION_PROMPT.format(instruction=instruction)
-        inputs = bb.model_inputs(frames, [question], audio)
-        answer = bb.tokenizer(bb.answer_prefix, add_special_tokens=False, return_tensors="pt")["input_ids"]
-        per_token = [
-            k for k, v in inputs.items() if isinstance(v, Tensor) and v.shape == inputs["input_ids"].shape
-        ]
-        for k in per_token:  # ids, attention mask and the token-type rows some processors add (text: 0)
-            extra = (
-                answer
-                if k == "input_ids"
-                else (torch.ones_like if k == "attention_mask" else torch.zeros_like)(answer)
-            )
-            inputs[k] = torch.cat([inputs[k], extra.to(inputs[k].dtype)], dim=1)
-        dtype = next(self.generator.parameters()).dtype
-        return {
-            k: (v.to(device, dtype) if torch.is_floating_point(v) else v.to(device))
-            if isinstance(v, Tensor)
-            else v
-            for k, v in inputs.items()
-        }

@@ -209,6 +209,24 @@ class HFVideoBackbone(Backbone):
         hidden = _last_hidden(out) if self.truncated else out.hidden_states[self.select_layer]
         return hidden, self._token_mask(inputs["attention_mask"])
 
+    def answer_inputs(self, frames: Tensor, question: str, audio: Tensor | None, device) -> dict:
+        """Model inputs that ask `question` about one sample's frames and open the model's answer
+        (what `generate` continues), on `device` in the model's dtype."""
+        inputs = self.model_inputs(frames, [question], audio)
+        answer = self.tokenizer(self.answer_prefix, add_special_tokens=False, return_tensors="pt")[
+            "input_ids"
+        ]
+        rows = [
+            k for k, v in inputs.items() if isinstance(v, Tensor) and v.shape == inputs["input_ids"].shape
+        ]
+        for k in rows:  # ids, attention mask and the token-type rows some processors add (text: 0)
+            fill = {"input_ids": answer, "attention_mask": torch.ones_like(answer)}.get(
+                k, torch.zeros_like(answer)
+            )
+            inputs[k] = torch.cat([inputs[k], fill.to(inputs[k].dtype)], dim=1)
+        dtype = next(self.model.parameters()).dtype
+        return {k: _to(v, device, dtype) for k, v in inputs.items()}
+
     def _vision_encode(self, inputs: dict, b: int, v: int, text: list[str], device) -> tuple[Tensor, Tensor]:
         """Vision tokens + the instruction's token embeddings (a lookup), padded into one batch."""
         vis = self.vision_tokens(inputs, b, v)
