@@ -12,7 +12,11 @@ memo emptied before each call); "streamed": a live call with one new frame, the 
 reuse their features; "window resent": a whole window per call whose three older frames came in the
 previous call (what `neon serve` sessions and NeonClient send), found again by content
 (model/frame_memo.py). Streaming is for the CNN family; the video language models re-encode the clip
-(see model/network.py). The golf decoder's
+(see model/network.py). "keys ahead": in a streamed call the golf head's keys and values of the
+image tokens are computed frame by frame and kept (model/streamed_keys.py); the "old path" columns
+project the whole memory in the head, measured in the same run on a copy of the same weights, calls
+interleaved. "decoder, streamed" is the decoder's share of a streamed call (position columns, norm,
+FiLM, keys/values, the head) from the window's kept per-frame projections. The golf decoder's
 FLOPs are counted by torch's FlopCounterMode; with --compile the same decoder is also timed with
 `--policy.compile_head=true` (torch.compile, static shapes; compile time printed apart). The last line is one JSON object with the headline figures.
 """
@@ -20,6 +24,7 @@ FLOPs are counted by torch's FlopCounterMode; with --compile the same decoder is
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import statistics
@@ -80,7 +85,9 @@ def bench(name: str, backbone: str, image_size: int, runs: int, compile_head: bo
             "task": ["pick up the red block"] * b,
         }
         with torch.no_grad():
+            policy.model.keys_ahead, keys_ahead = False, policy.model.keys_ahead  # the whole memory
             memory, mask, cond = policy.decoder_inputs(batch)
+            policy.model.keys_ahead = keys_ahead
             row[f"decoder_ms_b{b}"] = round(
                 median_ms(lambda m=memory, k=mask, c=cond: policy.model.head.sample(m, k, c), runs), 3
             )
@@ -93,9 +100,40 @@ def bench(name: str, backbone: str, image_size: int, runs: int, compile_head: bo
                 row["decoder_gflop"] = round(flops.get_total_flops() / 1e9, 3)
                 if compile_head:
                     row.update(_compiled_decoder(cfg, policy, memory, mask, cond, runs))
-                row["streamed_chunk_ms_b1"] = _streamed_ms(policy, batch, image_size, runs)
-                row["resent_window_chunk_ms_b1"] = _resent_window_ms(policy, batch, image_size, runs)
+                if policy.model.streams_frames:
+                    row.update(_streaming(policy, batch, image_size, runs))
     return row
+
+
+def _streaming(policy, batch: dict, image_size: int, runs: int) -> dict:
+    """Streamed and resent-window chunks, and the decoder's share of a streamed call, with keys ahead
+    and on the old path (a copy of the weights), interleaved call by call."""
+    old = copy.deepcopy(policy)
+    old.model.keys_ahead = False
+    pair = [policy, old] if policy.model.keys_ahead else [policy]
+    row = {}
+    for name, fn in (
+        ("streamed_chunk_ms_b1", _streamed_ms),
+        ("resent_window_chunk_ms_b1", _resent_window_ms),
+        ("streamed_decoder_ms_b1", _streamed_decoder_ms),
+    ):
+        times = fn(pair, batch, image_size, runs)
+        row[name] = times[0]
+        if len(times) > 1:
+            row[f"{name}_old_path"] = times[1]
+    return row
+
+
+def _interleaved_ms(calls: list, runs: int) -> list[float]:
+    """Medians of each caller's `runs` calls, taken in turn (after one warm-up each)."""
+    times = [[] for _ in calls]
+    for r in range(runs + 1):
+        for i, call in enumerate(calls):
+            t0 = time.perf_counter()
+            call()
+            if r:
+                times[i].append((time.perf_counter() - t0) * 1e3)
+    return [round(statistics.median(t), 2) for t in times]
 
 
 def _compiled_decoder(cfg: NeonConfig, policy, memory, mask, cond, runs: int) -> dict:
@@ -121,29 +159,65 @@ def _full_window(policy, batch: dict):
     return policy.predict_action_chunk(batch)
 
 
-def _resent_window_ms(policy, batch: dict, image_size: int, runs: int) -> float | None:
-    """A whole sliding window per call (3 of its 4 frames sent before); None if the family does not stream."""
-    if not policy.model.streams_frames:
-        return None
+def _resent_window_ms(policies: list, batch: dict, image_size: int, runs: int) -> list[float]:
+    """A whole sliding window per call (3 of its 4 frames sent before), each policy the same windows."""
     frames = [torch.rand(1, 3, image_size, image_size) for _ in range(runs + 8)]
-    calls = iter(torch.stack(frames[t - 3 : t + 1], dim=1) for t in range(3, len(frames)))
+    windows = [torch.stack(frames[t - 3 : t + 1], dim=1) for t in range(3, len(frames))]
     live = {"observation.state": batch["observation.state"], "task": batch["task"]}
-    policy.model.frame_memo.clear()
+    calls = []
+    for policy in policies:
+        policy.model.frame_memo.clear()
+        each = iter(windows)
+        calls.append(lambda p=policy, w=each: p.predict_action_chunk({**live, CAM: next(w)}))
     with torch.no_grad():
-        return round(median_ms(lambda: policy.predict_action_chunk({**live, CAM: next(calls)}), runs), 2)
+        return _interleaved_ms(calls, runs)
 
 
-def _streamed_ms(policy, batch: dict, image_size: int, runs: int) -> float | None:
-    """A live call per new frame once the window is full; None where the family does not stream."""
-    if not policy.model.streams_frames:
-        return None
-    frames = iter([torch.rand(1, 3, image_size, image_size) for _ in range(runs + 8)])
+def _streamed_ms(policies: list, batch: dict, image_size: int, runs: int) -> list[float]:
+    """A live call per new frame once the window is full, each policy the same frames."""
+    frames = [torch.rand(1, 3, image_size, image_size) for _ in range(runs + 8)]
     live = {"observation.state": batch["observation.state"], "task": batch["task"]}
-    policy.reset()
+    calls = []
     with torch.no_grad():
-        for _ in range(3):  # fill the window
-            policy.predict_action_chunk({**live, CAM: next(frames)})
-        return round(median_ms(lambda: policy.predict_action_chunk({**live, CAM: next(frames)}), runs), 2)
+        for policy in policies:
+            each = iter(frames)
+            policy.reset()
+            for _ in range(3):  # fill the window
+                policy.predict_action_chunk({**live, CAM: next(each)})
+            calls.append(lambda p=policy, f=each: p.predict_action_chunk({**live, CAM: next(f)}))
+        return _interleaved_ms(calls, runs)
+
+
+def _streamed_decoder_ms(policies: list, batch: dict, image_size: int, runs: int) -> list[float]:
+    """The decoder's share of a streamed call, from the window's kept per-frame projections (one new
+    frame per call; its own share of the projection, the same on both paths, is not timed)."""
+    model = policies[0].model
+    with torch.no_grad():
+        n = model.backbone.encode_frames(torch.rand(1, 1, 3, image_size, image_size)).shape[2]
+    kept = [torch.randn(1, 1, 1, n, model.config.hidden_dim) for _ in range(runs + 8)]
+    state, text = batch["observation.state"], batch["task"]
+
+    def new_path(w):
+        t = next(w)
+        window = torch.cat(kept[t - 3 : t + 1], dim=1)
+        keys = [("bench", i) for i in range(t - 3, t + 1)]
+        return model.head.sample(*model.streamed_decoder_inputs(window, keys, text, state, None, batch))
+
+    def old_path(w, m):
+        t = next(w)
+        states, mask = m._text_states(text)
+        window = torch.cat(kept[t - 3 : t + 1], dim=1)
+        fused = m._fused(*m.backbone.project_assembled(window, states.float(), mask, m.token_proj))
+        return m.head.sample(*m._with_the_rest(*fused, state, None, batch))
+
+    model.streamed_keys.clear()
+    steps = [iter(range(3, len(kept))) for _ in policies]
+    if model.keys_ahead:  # policies: this one, then its copy on the old path
+        calls = [lambda: new_path(steps[0]), lambda: old_path(steps[1], policies[1].model)]
+    else:
+        calls = [lambda: old_path(steps[0], model)]
+    with torch.no_grad():
+        return _interleaved_ms(calls, runs)
 
 
 def main() -> None:
@@ -168,13 +242,16 @@ def main() -> None:
         "decoder_ms_b1",
         "decoder_ms_b8",
         "predict_chunk_ms_b1",
+        "streamed_decoder_ms_b1",
+        "streamed_decoder_ms_b1_old_path",
         "streamed_chunk_ms_b1",
+        "streamed_chunk_ms_b1_old_path",
         "resent_window_chunk_ms_b1",
         "predict_chunk_ms_b8",
     ]
     print(" | ".join(cols))
     for r in rows:
-        print(" | ".join(str(r[c]) for c in cols))
+        print(" | ".join(str(r.get(c, "-")) for c in cols))
     cpu, tiny, stride32 = rows
     if args.compile:
         print(
@@ -194,7 +271,13 @@ def main() -> None:
                 "chunk_ms_p50_full_window": cpu["predict_chunk_ms_b1"],
                 "streaming_speedup": round(cpu["predict_chunk_ms_b1"] / cpu["streamed_chunk_ms_b1"], 2),
                 "resent_window_chunk_ms_p50": cpu["resent_window_chunk_ms_b1"],
+                "chunk_ms_p50_old_path": cpu["streamed_chunk_ms_b1_old_path"],
                 "golf_decoder_ms_p50": cpu["decoder_ms_b1"],
+                "golf_decoder_streamed_ms_p50": cpu["streamed_decoder_ms_b1"],
+                "golf_decoder_streamed_ms_p50_old_path": cpu["streamed_decoder_ms_b1_old_path"],
+                "keys_ahead_decoder_speedup": round(
+                    cpu["streamed_decoder_ms_b1_old_path"] / cpu["streamed_decoder_ms_b1"], 2
+                ),
                 "golf_decoder_gflop": cpu["decoder_gflop"],
                 **({"golf_decoder_compiled_ms_p50": cpu["decoder_compiled_ms_b1"]} if args.compile else {}),
                 "stride32_decoder_ms_p50_b1": stride32["decoder_ms_b1"],

@@ -55,7 +55,8 @@ def test_streamed_chunks_equal_the_full_window_and_each_frame_is_encoded_once():
         window = [frames[max(0, t - k)] for k in (3, 2, 1, 0)]  # oldest first, the first one repeated
         obs = live_batch(b=1)
         obs[CAM] = torch.stack(window, dim=1)  # (B, T, C, H, W), as a dataset or a server sends it
-        reference.model.frame_memo.clear()  # the whole window through the backbone
+        reference.model.frame_memo.clear()  # the whole window through the backbone,
+        reference.model.keys_ahead = False  # and through the head's own key/value projection
         torch.testing.assert_close(streamed[t], reference.predict_action_chunk(obs), atol=1e-5, rtol=1e-5)
 
 

@@ -1,5 +1,5 @@
 """Streaming encoding by content: per-frame features of recently seen frames (for the CNN family, its
-backbone features times the token projection's image columns, `NeonNetwork._streamed_tokens`), keyed
+backbone features times the token projection's image columns, `NeonNetwork._streamed`), keyed
 by a digest of the frame's bytes, so a frame that arrives again in a later window is not encoded again.
 
 Each window of T frames shares T-1 frames with the previous one, whoever sends it: the policy's own
@@ -43,29 +43,38 @@ class FrameFeatureMemo:
     def clear(self) -> None:
         self._kept.clear()
 
-    def keep_for(self, version) -> None:
-        """Forget everything when `version` (of the weights that made the features) changed."""
-        if self._version != version:
+    def keep_for(self, version) -> bool:
+        """Forget everything when `version` (of the weights that made the features) changed; True then."""
+        changed = self._version != version
+        if changed:
             self.clear()
             self._version = version
+        return changed
 
-    def features(self, frames: Tensor, encode: Callable[[Tensor], Tensor]) -> Tensor:
-        """frames (B, T, V, C, H, W); encode: (N, 1, C, H, W) -> (N, 1, n, c) per-frame features.
+    def features(
+        self, frames: Tensor, encode: Callable[[Tensor], Tensor], keys: list | None = None
+    ) -> Tensor:
+        """frames (B, T, V, C, H, W); encode: (N, 1, C, H, W) -> (N, 1, n, c) per-frame features;
+        keys: `frame_key` of each frame in that order, when the caller has them.
         Returns (B, T, V, n, c); only frames not kept go through `encode`, in one batch."""
         lead = frames.shape[:3]
         flat = frames.reshape(-1, *frames.shape[3:])
-        keys = [frame_key(f) for f in flat]
+        keys = keys if keys is not None else [frame_key(f) for f in flat]
+        out = self.lookup(keys, lambda todo: encode(flat[todo][:, None])[:, 0])
+        return out.reshape(*lead, *out.shape[1:])
+
+    def lookup(self, keys: list, compute: Callable[[list[int]], Tensor], out: Tensor | None = None) -> Tensor:
+        """The kept values of `keys`, stacked (into `out` if given); `compute(indices)` gives those of
+        the keys not kept (the first occurrence of each, in order), which are kept from then on."""
         have = {k: self._kept[k] for k in keys if k in self._kept}
-        todo = {k: i for i, k in enumerate(keys) if k not in have}  # first occurrence of each new frame
+        todo = {k: i for i, k in enumerate(keys) if k not in have}
         if todo:
-            new = encode(flat[list(todo.values())][:, None])[:, 0]
-            have.update(zip(todo, new, strict=True))
+            have.update(zip(todo, compute(list(todo.values())), strict=True))
         self.encoded += len(todo)
         self.reused += len(keys) - len(todo)
-        for k in keys:  # this call's frames become the most recently used
+        for k in keys:  # this call's keys become the most recently used
             self._kept[k] = have[k]
             self._kept.move_to_end(k)
         while len(self._kept) > self.capacity:
             self._kept.popitem(last=False)
-        out = torch.stack([have[k] for k in keys])
-        return out.reshape(*lead, *out.shape[1:])
+        return torch.stack([have[k] for k in keys], out=out)

@@ -58,19 +58,33 @@ class LanguageFusion(nn.Module):
         if "xattn" in self.kinds:
             self.attn, self.mlp = CrossAttention(dim, heads), GolfMLP(dim, 2)
 
-    def forward(self, img: Tensor, txt: Tensor, txt_mask: Tensor) -> tuple[Tensor, Tensor | None]:
-        """img (B, N, d), txt (B, L, d), txt_mask (B, L) -> conditioned img (B, N, d) and an
-        addition to the decoder's conditioning (B, d), or None."""
-        cond = None
+    @property
+    def affine(self) -> bool:
+        """True when the image tokens change only by a per-channel scale and shift from the words
+        (no ``xattn``): their keys and values can then be computed frame by frame ahead
+        (model/streamed_keys.py)."""
+        return "xattn" not in self.kinds
+
+    def from_words(self, txt: Tensor, txt_mask: Tensor) -> tuple[Tensor | None, Tensor | None, Tensor | None]:
+        """The words' FiLM scale and shift for the image tokens (B, d) each, and their addition to the
+        decoder's conditioning (B, d); None for what the mechanisms do not use."""
+        gamma = beta = cond = None
         if hasattr(self, "pool"):
-            q = self.pool_query.expand(img.shape[0], -1, -1)
+            q = self.pool_query.expand(txt.shape[0], -1, -1)
             summary, _ = self.pool(q, txt, txt, key_padding_mask=~txt_mask, need_weights=False)
             summary = self.pool_norm(summary[:, 0])
             if "query" in self.kinds:
                 cond = self.to_cond(summary)
             if "film" in self.kinds:
                 gamma, beta = self.to_film(summary).chunk(2, dim=-1)
-                img = img * (1 + gamma[:, None]) + beta[:, None]
+        return gamma, beta, cond
+
+    def forward(self, img: Tensor, txt: Tensor, txt_mask: Tensor) -> tuple[Tensor, Tensor | None]:
+        """img (B, N, d), txt (B, L, d), txt_mask (B, L) -> conditioned img (B, N, d) and an
+        addition to the decoder's conditioning (B, d), or None."""
+        gamma, beta, cond = self.from_words(txt, txt_mask)
+        if gamma is not None:
+            img = img * (1 + gamma[:, None]) + beta[:, None]
         if "xattn" in self.kinds:
             img = self.mlp(self.attn(img, txt, txt_mask))
         return img, cond

@@ -18,6 +18,7 @@ from torch import Tensor, nn
 from .layers import CrossAttention, GolfMLP, softcap
 from .losses import chunk_mse
 from .rtc import blend_prefix
+from .streamed_keys import KeyValueMemory
 
 
 class GolfHead(nn.Module):
@@ -58,12 +59,14 @@ class GolfHead(nn.Module):
         self.out = nn.Linear(dim, out_dim)
         self.rtc_processor = None  # LeRobot RTCProcessor set by the policy: its schedule shapes the blend
 
-    def forward(self, memory: Tensor, memory_mask: Tensor, cond: Tensor) -> Tensor:
-        """memory (B, N, dim) + mask (B, N); cond (B, dim) (proprio etc.) -> (B, chunk, action_dim)."""
-        b = memory.shape[0]
+    def forward(self, memory: Tensor | KeyValueMemory, memory_mask: Tensor, cond: Tensor) -> Tensor:
+        """memory (B, N, dim), or its keys and values per cross-attention layer (a streamed call,
+        model/streamed_keys.py), + mask (B, N); cond (B, dim) (proprio etc.) -> (B, chunk, action_dim)."""
+        b = cond.shape[0]
         h = self.queries[None].expand(b, -1, -1) + cond[:, None]
-        for attn, mlp in self.xattn:
-            h = mlp(attn(h, memory, memory_mask))
+        for i, (attn, mlp) in enumerate(self.xattn):
+            kv = memory.layers[i] if isinstance(memory, KeyValueMemory) else memory
+            h = mlp(attn(h, kv, memory_mask))
         if self.conditioning == "pool":
             h = (self.pool_proj(h.flatten(1)) + cond)[:, None]
         first = None

@@ -17,11 +17,12 @@ from ..configuration_neon import NeonConfig
 from .audio_encoder import WhisperAudioEncoder
 from .backbones import build_backbone, detect_family, has_pretrained_source
 from .flow import FlowHead
-from .frame_memo import FrameFeatureMemo
+from .frame_memo import FrameFeatureMemo, frame_key
 from .fusion import LanguageFusion
 from .golf import GolfHead
 from .layers import MLPEncoder
 from .modalities import ModalityTokens
+from .streamed_keys import KeyValueMemory, StreamedKeys, WordsPart, words_part
 
 SAVED_PROCESSOR_DIR = "backbone_processor"  # a tokenizer/processor built in code, saved with the checkpoint
 
@@ -68,6 +69,10 @@ class NeonNetwork(nn.Module):
             setattr(self.head, name, torch.compile(getattr(self.head, name), dynamic=False))
         self._text_cache: dict[tuple[str, ...], tuple[Tensor, Tensor]] = {}
         self.frame_memo = FrameFeatureMemo()
+        # streamed calls hand the golf head its keys and values, computed frame by frame
+        # (model/streamed_keys.py); an instance attribute, so a benchmark can time the old path
+        self.keys_ahead = self.separates_text and isinstance(self.head, GolfHead) and self.fusion.affine
+        self.streamed_keys = StreamedKeys()
 
     @property
     def device(self) -> torch.device:
@@ -88,6 +93,7 @@ class NeonNetwork(nn.Module):
 
     def train(self, mode: bool = True) -> NeonNetwork:
         self.frame_memo.clear()  # features are kept for inference only; weights may change in training
+        self.streamed_keys.clear()
         return super().train(mode)
 
     @torch.no_grad()
@@ -127,8 +133,7 @@ class NeonNetwork(nn.Module):
         inference, streaming families encode only frames they have not seen (model/frame_memo.py)."""
         self._ensure_backbone()
         if self.streams_frames and not self.training:
-            memory, mask, words = self._streamed_tokens(frames, text)
-            return self._with_the_rest(memory, mask, words, state, audio, batch)
+            return self._streamed(frames, text, state, audio, batch)
         if self.separates_text:
             parts = self.backbone.split(frames, text)
         else:
@@ -138,7 +143,7 @@ class NeonNetwork(nn.Module):
     def sample(self, memory: Tensor, mask: Tensor, cond: Tensor, **kwargs) -> Tensor:
         seed = self.config.noise_seed
         if seed is not None and kwargs.get("noise") is None:
-            kwargs["generator"] = torch.Generator(memory.device).manual_seed(seed)
+            kwargs["generator"] = torch.Generator(cond.device).manual_seed(seed)
         return self.head.sample(memory, mask, cond, **kwargs)
 
     def cond(self, state: Tensor, words: Tensor | None) -> Tensor:
@@ -147,23 +152,68 @@ class NeonNetwork(nn.Module):
         return cond if words is None else cond + words
 
     @torch.no_grad()
-    def _streamed_tokens(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor | None]:
-        """`fuse` of the backbone's tokens for these frames, where each frame's share of the token
-        projection (its features times the image columns of the weight) is kept with it in the frame
-        memo: a frame seen before costs neither the backbone nor its part of the projection."""
+    def _streamed(self, frames: Tensor, text: list[str], state: Tensor, audio: Tensor | None, batch: dict):
+        """`from_frames` where each frame's share of the token projection (its features times the
+        image columns of the weight) is kept with it in the frame memo: a frame seen before costs
+        neither the backbone nor its part of the projection; nor, with `keys_ahead`, its keys and
+        values in the head (`streamed_decoder_inputs`)."""
         linear = self.token_proj[0]
-        self.frame_memo.keep_for(self._weights_version())
+        version = self._weights_version()
+        self.frame_memo.keep_for(version)
+        keys = [frame_key(f) for f in frames.reshape(-1, *frames.shape[3:])]
         kept = self.frame_memo.features(
-            frames, lambda f: self.backbone.project_frames(self.backbone.encode_frames(f).float(), linear)
+            frames,
+            lambda f: self.backbone.project_frames(self.backbone.encode_frames(f).float(), linear),
+            keys,
         )
+        if self.keys_ahead:
+            self.streamed_keys.keep_for(version)
+            return self.streamed_decoder_inputs(kept, keys, text, state, audio, batch)
         states, mask = self._text_states(text)
-        return self._fused(*self.backbone.project_assembled(kept, states.float(), mask, self.token_proj))
+        fused = self._fused(*self.backbone.project_assembled(kept, states.float(), mask, self.token_proj))
+        return self._with_the_rest(*fused, state, audio, batch)
+
+    def streamed_decoder_inputs(
+        self, kept: Tensor, keys: list, text: list[str], state: Tensor, audio: Tensor | None, batch: dict
+    ) -> tuple[KeyValueMemory, Tensor, Tensor]:
+        """The head's inputs from the window's per-frame projections `kept` (B, T, V, n, d) and their
+        frames' keys: keys and values of the image and instruction tokens from model/streamed_keys.py
+        (what the words alone decide kept per instruction), the other tokens' (audio, modalities)
+        projected as usual."""
+        linear, norm = self.token_proj
+        b, t, v, n, d = kept.shape
+        layers = [attn for attn, _ in self.head.xattn]
+        position_bias = self.backbone.position_bias(t, v, n, linear)
+
+        def build() -> WordsPart:
+            states, txt_mask = self._text_states(text)
+            txt, txt_mask = (
+                self.backbone.project_text(states.float(), self.token_proj),
+                txt_mask.to(kept.device),
+            )
+            return words_part(
+                txt, txt_mask, self.fusion.from_words(txt, txt_mask), position_bias, norm, layers
+            )
+
+        part = self.streamed_keys.words(text, (t, v, n), build)
+        kv = self.streamed_keys.keys_values(kept, keys, text, position_bias, norm, part)
+        mask = torch.cat([part.txt_mask.new_ones(b, t * v * n), part.txt_mask], dim=1)
+        extra, extra_mask = self.add_modalities(
+            *self.add_audio(kv.new_zeros(b, 0, d), mask[:, :0], audio), batch
+        )
+        if extra.shape[1]:
+            extra_kv = torch.cat([torch.cat(layer.keys_values(extra), -1) for layer in layers], -1)
+            kv, mask = torch.cat([kv, extra_kv], 1), torch.cat([mask, extra_mask], 1)
+        per_layer = kv.split(d, dim=-1)
+        memory = KeyValueMemory([(per_layer[2 * j], per_layer[2 * j + 1]) for j in range(len(layers))])
+        return memory, mask, self.cond(state, part.words)
 
     def _weights_version(self) -> int:
         """Changes whenever the backbone or the projection is written in place (load_state_dict).
         Weights made under torch.inference_mode (a backbone built on the first live frames inside
         lerobot-eval) have no version counter; they cannot be written outside inference mode."""
         params = [*self.backbone.parameters(), *self.token_proj.parameters()]
+        params += [*self.fusion.parameters(), *self.head.parameters()] if self.keys_ahead else []
         return sum(p._version for p in params if not p.is_inference())
 
     def fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:

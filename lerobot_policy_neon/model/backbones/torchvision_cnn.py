@@ -127,6 +127,18 @@ class TorchvisionBackbone(Backbone):
         `linear` over `assemble`'s image tokens that depends on the frame alone (kept per frame)."""
         return frame_feats @ linear.weight[:, : self.c_img].T
 
+    def position_bias(self, t: int, v: int, n: int, linear: nn.Linear) -> Tensor:
+        """The part of `linear` over `assemble`'s image tokens that does not depend on the frame: the
+        position columns times each token's code, plus the bias; (t*v*n, d) for a t-frame, v-camera
+        window of n tokens per frame."""
+        side = round(n**0.5)
+        pos = position_code(t, v, side, n // side, linear.weight.device).to(linear.weight.dtype)
+        return pos @ linear.weight[:, self.c_img : self.c_img + POS_DIM].T + linear.bias
+
+    def project_text(self, text_states: Tensor, token_proj: nn.Sequential) -> Tensor:
+        """`token_proj` over the instruction tokens (B, L, C_text) in the shared layout."""
+        return token_proj(text_hidden(text_states.to(token_proj[0].weight.dtype), self.c_img))
+
     def project_assembled(
         self, projected: Tensor, text_states: Tensor, text_mask: Tensor, token_proj: nn.Sequential
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -135,11 +147,8 @@ class TorchvisionBackbone(Backbone):
         image tokens here; the instruction tokens are projected whole."""
         linear, norm = token_proj
         b, t, v, n, d = projected.shape
-        side = round(n**0.5)
-        pos = position_code(t, v, side, n // side, projected.device).to(projected.dtype)
-        w_pos = linear.weight[:, self.c_img : self.c_img + POS_DIM]
-        img = norm(projected.reshape(b, t * v * n, d) + (pos @ w_pos.T + linear.bias))
-        txt = token_proj(text_hidden(text_states.to(img.dtype), self.c_img))
+        img = norm(projected.reshape(b, t * v * n, d) + self.position_bias(t, v, n, linear))
+        txt = self.project_text(text_states, token_proj)
         img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
         return img, img_mask, txt, text_mask.to(img.device)
 
