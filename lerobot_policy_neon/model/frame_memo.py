@@ -60,12 +60,12 @@ class FrameFeatureMemo:
         lead = frames.shape[:3]
         flat = frames.reshape(-1, *frames.shape[3:])
         keys = keys if keys is not None else [frame_key(f) for f in flat]
-        out = self.lookup(keys, lambda todo: encode(flat[todo][:, None])[:, 0])
+        out = torch.stack(self.kept_values(keys, lambda todo: encode(flat[todo][:, None])[:, 0]))
         return out.reshape(*lead, *out.shape[1:])
 
-    def lookup(self, keys: list, compute: Callable[[list[int]], Tensor], out: Tensor | None = None) -> Tensor:
-        """The kept values of `keys`, stacked (into `out` if given); `compute(indices)` gives those of
-        the keys not kept (the first occurrence of each, in order), which are kept from then on."""
+    def kept_values(self, keys: list, compute: Callable[[list[int]], Tensor]) -> list[Tensor]:
+        """The kept value of each key; `compute(indices)` gives those of the keys not kept (the first
+        occurrence of each, in order), which are kept from then on."""
         have = {k: self._kept[k] for k in keys if k in self._kept}
         todo = {k: i for i, k in enumerate(keys) if k not in have}
         if todo:
@@ -77,4 +77,4 @@ class FrameFeatureMemo:
             self._kept.move_to_end(k)
         while len(self._kept) > self.capacity:
             self._kept.popitem(last=False)
-        return torch.stack([have[k] for k in keys], out=out)
+        return [have[k] for k in keys]

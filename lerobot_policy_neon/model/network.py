@@ -183,7 +183,6 @@ class NeonNetwork(nn.Module):
         linear, norm = self.token_proj
         b, t, v, n, d = kept.shape
         layers = [attn for attn, _ in self.head.xattn]
-        position_bias = self.backbone.position_bias(t, v, n, linear)
 
         def build() -> WordsPart:
             states, txt_mask = self._text_states(text)
@@ -191,12 +190,11 @@ class NeonNetwork(nn.Module):
                 self.backbone.project_text(states.float(), self.token_proj),
                 txt_mask.to(kept.device),
             )
-            return words_part(
-                txt, txt_mask, self.fusion.from_words(txt, txt_mask), position_bias, norm, layers
-            )
+            film = self.fusion.from_words(txt, txt_mask)
+            return words_part(txt, txt_mask, film, self.backbone.position_bias(t, v, n, linear), norm, layers)
 
         part = self.streamed_keys.words(text, (t, v, n), build)
-        kv = self.streamed_keys.keys_values(kept, keys, text, position_bias, norm, part)
+        kv = self.streamed_keys.keys_values(kept, keys, text, norm, part)
         mask = torch.cat([part.txt_mask.new_ones(b, t * v * n), part.txt_mask], dim=1)
         extra, extra_mask = self.add_modalities(
             *self.add_audio(kv.new_zeros(b, 0, d), mask[:, :0], audio), batch

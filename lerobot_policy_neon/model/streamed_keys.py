@@ -45,6 +45,7 @@ class WordsPart(NamedTuple):
     txt_kv: Tensor  # (B, L, 2dL): the instruction tokens' keys and values
     txt_mask: Tensor  # (B, L)
     words: Tensor | None  # the words' addition to the decoder's conditioning (B, d)
+    position_bias: Tensor  # (N, d): the token projection's position columns and bias at each place
 
 
 def words_part(
@@ -64,9 +65,8 @@ def words_part(
     scale = norm.weight.expand(txt.shape[0], d) if gamma is None else norm.weight * (1 + gamma)
     a = weight * scale[:, None]
     a_shift = bias.expand(txt.shape[0], -1) if beta is None else beta @ weight.T + bias
-    return WordsPart(
-        a, position_bias @ a.transpose(1, 2), a_shift[:, None], txt @ weight.T + bias, txt_mask, words
-    )
+    a_pos = position_bias @ a.transpose(1, 2)
+    return WordsPart(a, a_pos, a_shift[:, None], txt @ weight.T + bias, txt_mask, words, position_bias)
 
 
 class StreamedKeys:
@@ -99,20 +99,14 @@ class StreamedKeys:
         return part
 
     def keys_values(
-        self,
-        projected: Tensor,
-        frame_keys: list,
-        texts: list[str],
-        position_bias: Tensor,
-        norm: nn.RMSNorm,
-        part: WordsPart,
+        self, projected: Tensor, frame_keys: list, texts: list[str], norm: nn.RMSNorm, part: WordsPart
     ) -> Tensor:
         """projected (B, T, V, n, d): each frame's share of the token projection; frame_keys: the
-        B*T*V frames' `frame_key`s; texts: each sample's instruction; position_bias (T*V*n, d).
+        B*T*V frames' `frame_key`s; texts: each sample's instruction; norm: the projection's RMSNorm.
         Returns the keys and values of every layer over the image tokens then the instruction
         tokens: (B, T*V*n + L, 2dL), layer by layer, keys before values."""
         b, t, v, n, d = projected.shape
-        z = projected.reshape(b, t * v * n, d) + position_bias
+        z = projected.reshape(b, t * v * n, d) + part.position_bias
         eps = norm.eps if norm.eps is not None else torch.finfo(z.dtype).eps
         inv_rms = torch.rsqrt(z.square_().mean(-1, keepdim=True) + eps)
         out = torch.empty(
@@ -121,10 +115,10 @@ class StreamedKeys:
         for i in range(b):
             frames = projected[i].reshape(t * v, n, d)
             keys = [(texts[i], k) for k in frame_keys[i * t * v : (i + 1) * t * v]]
-            image = out[i, : t * v * n]
-            self.frames.lookup(
-                keys, lambda todo, f=frames, a=part.a[i]: f[todo] @ a.T, image.view(t * v, n, -1)
-            )
-            image.add_(part.a_pos[i]).mul_(inv_rms[i]).add_(part.a_shift[i])
+            a_x = self.frames.kept_values(keys, lambda todo, f=frames, a=part.a[i]: f[todo] @ a.T)
+            image = out[i, : t * v * n].view(t * v, n, -1)
+            for j, frame in enumerate(a_x):  # (A x + A c) * s + shift, the gather fused with the sum
+                torch.add(frame, part.a_pos[i, j * n : (j + 1) * n], out=image[j])
+            out[i, : t * v * n].mul_(inv_rms[i]).add_(part.a_shift[i])
         out[:, t * v * n :] = part.txt_kv
         return out
