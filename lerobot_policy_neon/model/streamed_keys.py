@@ -77,9 +77,6 @@ class StreamedKeys:
         self.frames = FrameFeatureMemo(capacity)
         self._words: OrderedDict[tuple, WordsPart] = OrderedDict()
 
-    def __len__(self) -> int:
-        return len(self.frames)
-
     def clear(self) -> None:
         self.frames.clear()
         self._words.clear()
