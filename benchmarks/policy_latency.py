@@ -17,13 +17,16 @@ image tokens are computed frame by frame and kept (model/streamed_keys.py); the 
 project the whole memory in the head, measured in the same run on a copy of the same weights, calls
 interleaved. "decoder, streamed" is the decoder's share of a streamed call (position columns, norm,
 FiLM, keys/values, the head) from the window's kept per-frame projections. The golf decoder's
-FLOPs are counted by torch's FlopCounterMode; with --compile the same decoder is also timed with
+FLOPs are counted by torch's FlopCounterMode; so are the flow head's (2 DiT layers x 4 Euler steps, on
+the CPU preset's memory), timed with its context's keys and values kept across the steps and, on a
+copy, projected at every step. With --compile the same decoder is also timed with
 `--policy.compile_head=true` (torch.compile, static shapes; compile time printed apart). The last line is one JSON object with the headline figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import dataclasses
 import json
@@ -54,18 +57,49 @@ def median_ms(fn, runs: int) -> float:
     return statistics.median(times)
 
 
-def bench(name: str, backbone: str, image_size: int, runs: int, compile_head: bool = False) -> dict:
+def _config(backbone: str, image_size: int, **kw) -> NeonConfig:
     inp = {
         CAM: PolicyFeature(FeatureType.VISUAL, (3, image_size, image_size)),
         "observation.state": PolicyFeature(FeatureType.STATE, (17,)),
     }
-    cfg = NeonConfig(
-        backbone=backbone,
-        device="cpu",
-        image_size=image_size,
-        input_features=inp,
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (17,))},
+    out = {"action": PolicyFeature(FeatureType.ACTION, (17,))}
+    return NeonConfig(
+        backbone=backbone, device="cpu", image_size=image_size, input_features=inp, output_features=out, **kw
     )
+
+
+def _batch(b: int, image_size: int) -> dict:
+    return {
+        CAM: torch.rand(b, 4, 3, image_size, image_size),
+        "observation.state": torch.randn(b, 17),
+        "task": ["pick up the red block"] * b,
+    }
+
+
+def flow_decoder(backbone: str, image_size: int, runs: int) -> dict:
+    """The flow head (2 DiT layers x 4 Euler steps) at batch 1 on a window's memory: its FLOPs, and
+    its time with the context's keys and values kept across the steps and (old path, a copy of the
+    same weights) projected at every step, interleaved."""
+    policy = NeonPolicy(_config(backbone, image_size, head_type="flow")).eval()
+    old = copy.deepcopy(policy.model.head)
+    old.keeping_context = lambda context: contextlib.nullcontext()
+    with torch.no_grad():
+        memory, mask, cond = policy.decoder_inputs(_batch(1, image_size))
+        noise = torch.randn(1, policy.config.chunk_size, policy.config.action_dim)
+        with FlopCounterMode(display=False) as flops:
+            policy.model.head.sample(memory, mask, cond, noise=noise)
+        kept, every_step = _interleaved_ms(
+            [lambda h=h: h.sample(memory, mask, cond, noise=noise) for h in (policy.model.head, old)], runs
+        )
+    return {
+        "flow_decoder_gflop": round(flops.get_total_flops() / 1e9, 3),
+        "flow_decoder_ms_b1": kept,
+        "flow_decoder_ms_b1_old_path": every_step,
+    }
+
+
+def bench(name: str, backbone: str, image_size: int, runs: int, compile_head: bool = False) -> dict:
+    cfg = _config(backbone, image_size)
     policy = NeonPolicy(cfg).eval()
     with tempfile.TemporaryDirectory() as d:
         policy.save_pretrained(d)
@@ -79,11 +113,7 @@ def bench(name: str, backbone: str, image_size: int, runs: int, compile_head: bo
         "checkpoint_MB": round(ckpt_mb, 2),
     }
     for b in (1, 8):
-        batch = {
-            CAM: torch.rand(b, 4, 3, image_size, image_size),
-            "observation.state": torch.randn(b, 17),
-            "task": ["pick up the red block"] * b,
-        }
+        batch = _batch(b, image_size)
         with torch.no_grad():
             policy.model.keys_ahead, keys_ahead = False, policy.model.keys_ahead  # the whole memory
             memory, mask, cond = policy.decoder_inputs(batch)
@@ -253,6 +283,12 @@ def main() -> None:
     for r in rows:
         print(" | ".join(str(r.get(c, "-")) for c in cols))
     cpu, tiny, stride32 = rows
+    flow = flow_decoder(preset, args.image_size, args.runs)
+    print(
+        f"flow decoder b1 (CPU preset's memory): {flow['flow_decoder_ms_b1']} ms with the context's keys and "
+        f"values kept across the Euler steps, {flow['flow_decoder_ms_b1_old_path']} ms projecting them at every "
+        f"step (same run); {flow['flow_decoder_gflop']} GFLOP with them kept"
+    )
     if args.compile:
         print(
             f"golf decoder b1, torch.compile: {cpu['decoder_compiled_ms_b1']} ms (eager {cpu['decoder_ms_b1']} ms; "
@@ -280,6 +316,7 @@ def main() -> None:
                 ),
                 "golf_decoder_gflop": cpu["decoder_gflop"],
                 **({"golf_decoder_compiled_ms_p50": cpu["decoder_compiled_ms_b1"]} if args.compile else {}),
+                **{f"{k.replace('_ms_b1', '_ms_p50')}": v for k, v in flow.items()},
                 "stride32_decoder_ms_p50_b1": stride32["decoder_ms_b1"],
                 "stride32_chunk_ms_p50": stride32["streamed_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],

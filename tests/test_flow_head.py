@@ -109,3 +109,24 @@ def test_flow_policy_trains_and_offers_lerobot_rtc():
     policy.config.rtc_config = RTCConfig(execution_horizon=8)
     policy.init_rtc_processor()  # what lerobot-rollout --inference.type=rtc does
     assert policy.model.head.rtc_processor is policy.rtc_processor is not None
+
+
+def test_context_keys_and_values_are_computed_once_per_chunk_and_change_nothing():
+    torch.manual_seed(0)
+    head = FlowHead(D, H, A, n_layers=2, n_heads=4, num_steps=4).eval()
+    memory, mask, cond = torch.randn(2, 5, D), torch.ones(2, 5, dtype=torch.bool), torch.randn(2, D)
+    mask[1, 3:] = False
+    projected = []
+    for block in head.blocks:
+        block.attn2.to_k.register_forward_hook(lambda m, i, o: projected.append(m.kept is None))
+    noise = torch.randn(2, H, A)
+    with torch.no_grad():
+        kept = head.sample(memory, mask, cond, noise=noise)
+        assert projected == [False] * 8  # 2 layers x 4 steps, every one served from what was kept
+        context, bias = head._context(memory, mask, cond)
+        stepwise = torch.zeros_like(noise) + noise
+        for step in range(4):  # LeRobot's Euler loop by hand, projecting the context at every step
+            t = torch.full((2,), 1 - step / 4)
+            stepwise = stepwise - 0.25 * head.velocity(stepwise, t, context, bias, cond)
+    assert projected[8:] == [True] * 8
+    torch.testing.assert_close(kept, stepwise)

@@ -8,10 +8,14 @@ modality tokens (proprio, ...), and are modulated by adaptive RMS-norm on the fl
 Flow matching follows LeRobot's openpi convention: t=1 is noise, t=0 the action chunk,
 ``x_t = t * noise + (1 - t) * action``, the network predicts the velocity ``noise - action``, training
 times are Beta(1.5, 1) distributed, and sampling is LeRobot's forward-Euler loop from t=1 to t=0
-(GR00T's 4 steps by default), with LeRobot's real-time-chunking guidance hook.
+(GR00T's 4 steps by default), with LeRobot's real-time-chunking guidance hook. Every Euler step of
+one chunk attends to the same context, so its cross-attention keys and values are computed once per
+chunk (`ContextProjection`), not once per step.
 """
 
 from __future__ import annotations
+
+from contextlib import contextmanager
 
 import torch
 from diffusers.models.attention import BasicTransformerBlock
@@ -24,6 +28,26 @@ from torch import Tensor, nn
 from .losses import chunk_mse
 
 TIME_SCALE = 1000.0  # flow time in [0, 1] is embedded like a diffusion step index in [0, 1000]
+
+
+class ContextProjection(nn.Linear):
+    """A cross-attention key or value projection (diffusers' `to_k` / `to_v`, the same parameters
+    and state-dict names) that returns its kept output when handed the very context tensor it was
+    kept for (`FlowHead.keeping_context`); any other input is projected as usual."""
+
+    kept: tuple[Tensor, Tensor] | None = None
+
+    @classmethod
+    def over(cls, linear: nn.Linear) -> ContextProjection:
+        """A ContextProjection sharing `linear`'s parameters (made on the meta device: no RNG drawn)."""
+        new = cls(linear.in_features, linear.out_features, bias=linear.bias is not None, device="meta")
+        new.weight, new.bias = linear.weight, linear.bias
+        return new
+
+    def forward(self, x: Tensor) -> Tensor:
+        if self.kept is not None and x is self.kept[0]:
+            return self.kept[1]
+        return super().forward(x)
 
 
 class FlowHead(nn.Module):
@@ -62,9 +86,25 @@ class FlowHead(nn.Module):
             )
             for _ in range(n_layers)
         )
+        for block in self.blocks:
+            block.attn2.to_k = ContextProjection.over(block.attn2.to_k)
+            block.attn2.to_v = ContextProjection.over(block.attn2.to_v)
         self.norm_out = nn.RMSNorm(dim)
         self.action_out = nn.Linear(dim, action_dim)
         self.rtc_processor = None  # set by the policy when RTC is configured
+
+    @contextmanager
+    def keeping_context(self, context: Tensor):
+        """Within: the cross-attention keys and values of `context`, computed once here, serve every
+        velocity call that attends to it."""
+        projections = [p for block in self.blocks for p in (block.attn2.to_k, block.attn2.to_v)]
+        for p in projections:
+            p.kept = (context, nn.Linear.forward(p, context))
+        try:
+            yield
+        finally:
+            for p in projections:
+                p.kept = None
 
     def velocity(self, x_t: Tensor, time: Tensor, memory: Tensor, bias: Tensor, cond: Tensor) -> Tensor:
         """x_t (B, H, A), time (B,), context memory (B, N, dim) + additive mask bias (B, 1, N)."""
@@ -132,13 +172,14 @@ class FlowHead(nn.Module):
         # A left-over prefix asks for RTC; LeRobot's default RTCConfig unless one is configured.
         rtc = self.rtc_processor or (RTCProcessor(RTCConfig()) if prev_chunk_left_over is not None else None)
         rtc_on = rtc is not None and rtc.rtc_config.enabled and prev_chunk_left_over is not None
-        return euler_integrate(
-            lambda x_t, t: self.velocity(x_t, t, context, bias, cond),
-            noise,
-            self.num_steps,
-            rtc_processor=rtc,
-            rtc_enabled=rtc_on,
-            inference_delay=inference_delay,
-            prev_chunk_left_over=prev_chunk_left_over,
-            execution_horizon=execution_horizon,
-        )
+        with self.keeping_context(context):
+            return euler_integrate(
+                lambda x_t, t: self.velocity(x_t, t, context, bias, cond),
+                noise,
+                self.num_steps,
+                rtc_processor=rtc,
+                rtc_enabled=rtc_on,
+                inference_delay=inference_delay,
+                prev_chunk_left_over=prev_chunk_left_over,
+                execution_horizon=execution_horizon,
+            )
