@@ -40,7 +40,8 @@ def test_streamed_keys_give_the_chunks_of_the_whole_memory(extra):
     calls = [
         *((w, ["reach the red marker"]) for w in _windows(3)),
         (_windows(1, seed=3)[0], ["push the blue block"]),  # same frames, other words
-        (_windows(1, b=2, seed=5)[0], ["reach the red marker", "push the blue block"]),
+        # a micro-batch of two callers whose instructions differ in length (padding)
+        (_windows(1, b=2, seed=5)[0], ["reach the red marker", "push the blue block to the left of the cup"]),
     ]
     for window, tasks in calls:
         fast = _chunk(policy, window, tasks, keys_ahead=True)

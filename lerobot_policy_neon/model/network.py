@@ -178,24 +178,15 @@ class NeonNetwork(nn.Module):
     ) -> tuple[KeyValueMemory, Tensor, Tensor]:
         """The head's inputs from the window's per-frame projections `kept` (B, T, V, n, d) and their
         frames' keys: keys and values of the image and instruction tokens from model/streamed_keys.py
-        (what the words alone decide kept per instruction), the other tokens' (audio, modalities)
+        (what each instruction alone decides kept with it), the other tokens' (audio, modalities)
         projected as usual."""
-        linear, norm = self.token_proj
         b, t, v, n, d = kept.shape
         layers = [attn for attn, _ in self.head.xattn]
-
-        def build() -> WordsPart:
-            states, txt_mask = self._text_states(text)
-            txt, txt_mask = (
-                self.backbone.project_text(states.float(), self.token_proj),
-                txt_mask.to(kept.device),
-            )
-            film = self.fusion.from_words(txt, txt_mask)
-            return words_part(txt, txt_mask, film, self.backbone.position_bias(t, v, n, linear), norm, layers)
-
-        part = self.streamed_keys.words(text, (t, v, n), build)
-        kv = self.streamed_keys.keys_values(kept, keys, text, norm, part)
-        mask = torch.cat([part.txt_mask.new_ones(b, t * v * n), part.txt_mask], dim=1)
+        parts = [
+            self.streamed_keys.words(s, (t, v, n), lambda s=s: self._words_part(s, (t, v, n), layers))
+            for s in text
+        ]
+        kv, mask, words = self.streamed_keys.keys_values(kept, keys, text, self.token_proj[1], parts)
         extra, extra_mask = self.add_modalities(
             *self.add_audio(kv.new_zeros(b, 0, d), mask[:, :0], audio), batch
         )
@@ -204,7 +195,16 @@ class NeonNetwork(nn.Module):
             kv, mask = torch.cat([kv, extra_kv], 1), torch.cat([mask, extra_mask], 1)
         per_layer = kv.split(d, dim=-1)
         memory = KeyValueMemory([(per_layer[2 * j], per_layer[2 * j + 1]) for j in range(len(layers))])
-        return memory, mask, self.cond(state, part.words)
+        return memory, mask, self.cond(state, words)
+
+    def _words_part(self, text: str, layout: tuple[int, int, int], layers: list) -> WordsPart:
+        """One instruction's tokens (no padding), their FiLM and keys, for a (T, V, n) window."""
+        linear, norm = self.token_proj
+        states, txt_mask = self._text_states([text])
+        real = txt_mask[0].to(linear.weight.device)
+        txt = self.backbone.project_text(states.float(), self.token_proj)[0][real]  # (L, d), no padding
+        film = [None if x is None else x[0] for x in self.fusion.from_words(txt[None], real[real][None])]
+        return words_part(txt, film, self.backbone.position_bias(*layout, linear), norm, layers)
 
     def _weights_version(self) -> int:
         """Changes whenever the backbone or the projection is written in place (load_state_dict).

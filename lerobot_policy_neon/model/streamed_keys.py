@@ -27,7 +27,7 @@ from torch import Tensor, nn
 from .frame_memo import FrameFeatureMemo
 
 FRAME_CAPACITY = 64  # (instruction, frame) pairs: 16 four-frame windows (128 px preset: 256 kB each)
-INSTRUCTION_CAPACITY = 4  # batches of instructions (what depends on the words alone)
+INSTRUCTION_CAPACITY = 16  # (instruction, window layout) pairs: what the words alone decide
 
 
 class KeyValueMemory(NamedTuple):
@@ -37,40 +37,37 @@ class KeyValueMemory(NamedTuple):
 
 
 class WordsPart(NamedTuple):
-    """What a batch's instructions alone decide, for a window layout of N image tokens."""
+    """What one instruction alone decides, for a window layout of N image tokens."""
 
-    a: Tensor  # (B, 2dL, d): every layer's key and value weights times the norm weight and FiLM scale
-    a_pos: Tensor  # (B, N, 2dL): A times the position columns and bias at each place
-    a_shift: Tensor  # (B, 1, 2dL): the key/value weights times the FiLM shift, plus their bias
-    txt_kv: Tensor  # (B, L, 2dL): the instruction tokens' keys and values
-    txt_mask: Tensor  # (B, L)
-    words: Tensor | None  # the words' addition to the decoder's conditioning (B, d)
+    a: Tensor  # (2dL, d): every layer's key and value weights times the norm weight and FiLM scale
+    a_pos: Tensor  # (N, 2dL): A times the position columns and bias at each place
+    a_shift: Tensor  # (2dL,): the key/value weights times the FiLM shift, plus their bias
+    txt_kv: Tensor  # (L, 2dL): the instruction tokens' keys and values
+    words: Tensor | None  # (d,): the words' addition to the decoder's conditioning
     position_bias: Tensor  # (N, d): the token projection's position columns and bias at each place
 
 
 def words_part(
     txt: Tensor,
-    txt_mask: Tensor,
     film: tuple[Tensor | None, Tensor | None, Tensor | None],
     position_bias: Tensor,
     norm: nn.RMSNorm,
     layers: list[nn.Module],
 ) -> WordsPart:
-    """txt (B, L, d) projected instruction tokens and their mask; film: the words' (gamma, beta, cond
-    addition) from `LanguageFusion.from_words`; position_bias (N, d); layers: the CrossAttention blocks."""
+    """txt (L, d): one instruction's projected tokens (padding left out); film: the words' (gamma,
+    beta, cond addition), (d,) each or None, from `LanguageFusion.from_words`; position_bias (N, d);
+    layers: the head's CrossAttention blocks."""
     d = txt.shape[-1]
     weight = torch.cat([layer.attn.in_proj_weight[d:] for layer in layers])  # (2dL, d)
     bias = torch.cat([layer.attn.in_proj_bias[d:] for layer in layers])
     gamma, beta, words = film
-    scale = norm.weight.expand(txt.shape[0], d) if gamma is None else norm.weight * (1 + gamma)
-    a = weight * scale[:, None]
-    a_shift = bias.expand(txt.shape[0], -1) if beta is None else beta @ weight.T + bias
-    a_pos = position_bias @ a.transpose(1, 2)
-    return WordsPart(a, a_pos, a_shift[:, None], txt @ weight.T + bias, txt_mask, words, position_bias)
+    a = weight * (norm.weight if gamma is None else norm.weight * (1 + gamma))
+    a_shift = bias if beta is None else weight @ beta + bias
+    return WordsPart(a, position_bias @ a.T, a_shift, txt @ weight.T + bias, words, position_bias)
 
 
 class StreamedKeys:
-    """A x per (instruction, frame) and the `WordsPart` per batch of instructions and layout, both
+    """A x per (instruction, frame) and the `WordsPart` per (instruction, window layout), both
     forgotten when the weights that made them change (`keep_for`)."""
 
     def __init__(self, capacity: int = FRAME_CAPACITY):
@@ -85,8 +82,8 @@ class StreamedKeys:
         if self.frames.keep_for(version):
             self._words.clear()
 
-    def words(self, texts: list[str], layout: tuple, build: Callable[[], WordsPart]) -> WordsPart:
-        key = (tuple(texts), layout)
+    def words(self, text: str, layout: tuple, build: Callable[[], WordsPart]) -> WordsPart:
+        key = (text, layout)
         part = self._words.get(key)
         if part is None:
             part = self._words[key] = build()
@@ -96,26 +93,29 @@ class StreamedKeys:
         return part
 
     def keys_values(
-        self, projected: Tensor, frame_keys: list, texts: list[str], norm: nn.RMSNorm, part: WordsPart
-    ) -> Tensor:
+        self, projected: Tensor, frame_keys: list, texts: list[str], norm: nn.RMSNorm, parts: list[WordsPart]
+    ) -> tuple[Tensor, Tensor, Tensor | None]:
         """projected (B, T, V, n, d): each frame's share of the token projection; frame_keys: the
-        B*T*V frames' `frame_key`s; texts: each sample's instruction; norm: the projection's RMSNorm.
-        Returns the keys and values of every layer over the image tokens then the instruction
-        tokens: (B, T*V*n + L, 2dL), layer by layer, keys before values."""
+        B*T*V frames' `frame_key`s; texts and parts: each sample's instruction and its `WordsPart`;
+        norm: the projection's RMSNorm. Returns the keys and values of every layer over the image
+        tokens then the instruction tokens, (B, T*V*n + L, 2dL) layer by layer, keys before values
+        (instructions shorter than the longest padded), their mask and the words' conditioning."""
         b, t, v, n, d = projected.shape
-        z = projected.reshape(b, t * v * n, d) + part.position_bias
+        image_tokens, longest = t * v * n, max(p.txt_kv.shape[0] for p in parts)
+        z = projected.reshape(b, image_tokens, d) + torch.stack([p.position_bias for p in parts])
         eps = norm.eps if norm.eps is not None else torch.finfo(z.dtype).eps
         inv_rms = torch.rsqrt(z.square_().mean(-1, keepdim=True) + eps)
-        out = torch.empty(
-            b, t * v * n + part.txt_kv.shape[1], part.a.shape[1], dtype=z.dtype, device=z.device
-        )
-        for i in range(b):
+        out = z.new_zeros(b, image_tokens + longest, parts[0].a.shape[0])
+        mask = torch.zeros(b, image_tokens + longest, dtype=torch.bool, device=z.device)
+        for i, part in enumerate(parts):
             frames = projected[i].reshape(t * v, n, d)
             keys = [(texts[i], k) for k in frame_keys[i * t * v : (i + 1) * t * v]]
-            a_x = self.frames.kept_values(keys, lambda todo, f=frames, a=part.a[i]: f[todo] @ a.T)
-            image = out[i, : t * v * n].view(t * v, n, -1)
+            a_x = self.frames.kept_values(keys, lambda todo, f=frames, a=part.a: f[todo] @ a.T)
+            image = out[i, :image_tokens].view(t * v, n, -1)
             for j, frame in enumerate(a_x):  # (A x + A c) * s + shift, the gather fused with the sum
-                torch.add(frame, part.a_pos[i, j * n : (j + 1) * n], out=image[j])
-            out[i, : t * v * n].mul_(inv_rms[i]).add_(part.a_shift[i])
-        out[:, t * v * n :] = part.txt_kv
-        return out
+                torch.add(frame, part.a_pos[j * n : (j + 1) * n], out=image[j])
+            out[i, :image_tokens].mul_(inv_rms[i]).add_(part.a_shift)
+            out[i, image_tokens : image_tokens + part.txt_kv.shape[0]] = part.txt_kv
+            mask[i, : image_tokens + part.txt_kv.shape[0]] = True
+        words = None if parts[0].words is None else torch.stack([p.words for p in parts])
+        return out, mask, words
