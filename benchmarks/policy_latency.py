@@ -88,11 +88,14 @@ def flow_decoder(backbone: str, image_size: int, runs: int) -> dict:
         noise = torch.randn(1, policy.config.chunk_size, policy.config.action_dim)
         with FlopCounterMode(display=False) as flops:
             policy.model.head.sample(memory, mask, cond, noise=noise)
+        with FlopCounterMode(display=False) as old_flops:
+            old.sample(memory, mask, cond, noise=noise)
         kept, every_step = _interleaved_ms(
             [lambda h=h: h.sample(memory, mask, cond, noise=noise) for h in (policy.model.head, old)], runs
         )
     return {
         "flow_decoder_gflop": round(flops.get_total_flops() / 1e9, 3),
+        "flow_decoder_gflop_old_path": round(old_flops.get_total_flops() / 1e9, 3),
         "flow_decoder_ms_b1": kept,
         "flow_decoder_ms_b1_old_path": every_step,
     }
@@ -287,7 +290,7 @@ def main() -> None:
     print(
         f"flow decoder b1 (CPU preset's memory): {flow['flow_decoder_ms_b1']} ms with the context's keys and "
         f"values kept across the Euler steps, {flow['flow_decoder_ms_b1_old_path']} ms projecting them at every "
-        f"step (same run); {flow['flow_decoder_gflop']} GFLOP with them kept"
+        f"step (same run); {flow['flow_decoder_gflop']} GFLOP with them kept, {flow['flow_decoder_gflop_old_path']} without"
     )
     if args.compile:
         print(
@@ -316,7 +319,7 @@ def main() -> None:
                 ),
                 "golf_decoder_gflop": cpu["decoder_gflop"],
                 **({"golf_decoder_compiled_ms_p50": cpu["decoder_compiled_ms_b1"]} if args.compile else {}),
-                **{f"{k.replace('_ms_b1', '_ms_p50')}": v for k, v in flow.items()},
+                **{k.replace("_ms_b1", "_ms_p50"): v for k, v in flow.items()},
                 "stride32_decoder_ms_p50_b1": stride32["decoder_ms_b1"],
                 "stride32_chunk_ms_p50": stride32["streamed_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],
