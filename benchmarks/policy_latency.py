@@ -230,25 +230,15 @@ def _streamed_decoder_ms(policies: list, batch: dict, image_size: int, runs: int
     kept = [torch.randn(1, 1, 1, n, model.config.hidden_dim) for _ in range(runs + 8)]
     state, text = batch["observation.state"], batch["task"]
 
-    def new_path(w):
+    def call(w, m):
         t = next(w)
         window = torch.cat(kept[t - 3 : t + 1], dim=1)
         keys = [("bench", i) for i in range(t - 3, t + 1)]
-        return model.head.sample(*model.streamed_decoder_inputs(window, keys, text, state, None, batch))
-
-    def old_path(w, m):
-        t = next(w)
-        states, mask = m._text_states(text)
-        window = torch.cat(kept[t - 3 : t + 1], dim=1)
-        fused = m._fused(*m.backbone.project_assembled(window, states.float(), mask, m.token_proj))
-        return m.head.sample(*m._with_the_rest(*fused, state, None, batch))
+        return m.head.sample(*m.streamed_decoder_inputs(window, keys, text, state, None, batch))
 
     model.streamed_keys.clear()
     steps = [iter(range(3, len(kept))) for _ in policies]
-    if model.keys_ahead:  # policies: this one, then its copy on the old path
-        calls = [lambda: new_path(steps[0]), lambda: old_path(steps[1], policies[1].model)]
-    else:
-        calls = [lambda: old_path(steps[0], model)]
+    calls = [lambda w=w, m=p.model: call(w, m) for w, p in zip(steps, policies, strict=True)]
     with torch.no_grad():
         return _interleaved_ms(calls, runs)
 

@@ -166,20 +166,20 @@ class NeonNetwork(nn.Module):
             lambda f: self.backbone.project_frames(self.backbone.encode_frames(f).float(), linear),
             keys,
         )
-        if self.keys_ahead:
-            self.streamed_keys.keep_for(version)
-            return self.streamed_decoder_inputs(kept, keys, text, state, audio, batch)
-        states, mask = self._text_states(text)
-        fused = self._fused(*self.backbone.project_assembled(kept, states.float(), mask, self.token_proj))
-        return self._with_the_rest(*fused, state, audio, batch)
+        self.streamed_keys.keep_for(version)
+        return self.streamed_decoder_inputs(kept, keys, text, state, audio, batch)
 
     def streamed_decoder_inputs(
         self, kept: Tensor, keys: list, text: list[str], state: Tensor, audio: Tensor | None, batch: dict
-    ) -> tuple[KeyValueMemory, Tensor, Tensor]:
+    ) -> tuple[Tensor | KeyValueMemory, Tensor, Tensor]:
         """The head's inputs from the window's per-frame projections `kept` (B, T, V, n, d) and their
-        frames' keys: keys and values of the image and instruction tokens from model/streamed_keys.py
-        (what each instruction alone decides kept with it), the other tokens' (audio, modalities)
-        projected as usual."""
+        frames' keys. With `keys_ahead`: the keys and values of the image and instruction tokens from
+        model/streamed_keys.py (what each instruction alone decides kept with it), the other tokens'
+        (audio, modalities) projected as usual; else the memory tokens themselves."""
+        if not self.keys_ahead:
+            states, mask = self._text_states(text)
+            fused = self._fused(*self.backbone.project_assembled(kept, states.float(), mask, self.token_proj))
+            return self._with_the_rest(*fused, state, audio, batch)
         b, t, v, n, d = kept.shape
         layers = [attn for attn, _ in self.head.xattn]
         parts = [
@@ -207,7 +207,8 @@ class NeonNetwork(nn.Module):
         return words_part(txt, film, self.backbone.position_bias(*layout, linear), norm, layers)
 
     def _weights_version(self) -> int:
-        """Changes whenever the backbone or the projection is written in place (load_state_dict).
+        """Changes whenever the backbone or the projection (with `keys_ahead`, also the fusion or the
+        head) is written in place (load_state_dict).
         Weights made under torch.inference_mode (a backbone built on the first live frames inside
         lerobot-eval) have no version counter; they cannot be written outside inference mode."""
         params = [*self.backbone.parameters(), *self.token_proj.parameters()]

@@ -102,7 +102,7 @@ class StreamedKeys:
         (instructions shorter than the longest padded), their mask and the words' conditioning."""
         b, t, v, n, d = projected.shape
         image_tokens, longest = t * v * n, max(p.txt_kv.shape[0] for p in parts)
-        z = projected.reshape(b, image_tokens, d) + torch.stack([p.position_bias for p in parts])
+        z = projected.reshape(b, image_tokens, d) + parts[0].position_bias  # the layout's, whatever the words
         eps = norm.eps if norm.eps is not None else torch.finfo(z.dtype).eps
         inv_rms = torch.rsqrt(z.square_().mean(-1, keepdim=True) + eps)
         out = z.new_zeros(b, image_tokens + longest, parts[0].a.shape[0])
