@@ -78,10 +78,12 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
 
     image = 64 if args.quick else args.policy["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
+    run = "" if args.preset == PRESET else f"_{args.preset.stem}"  # one checkpoint per preset and seed
+    run += "" if args.train_seed == TRAIN_SEED else f"_seed{args.train_seed}"
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
         args.out / f"cache_{tag}",
-        args.out / f"train_{tag}{'' if args.train_seed == TRAIN_SEED else f'_seed{args.train_seed}'}",
+        args.out / f"train_{tag}{run}",
     )
     repo = f"neon/{suite}"
     stamp = recording_stamp(args.episodes)

@@ -103,6 +103,27 @@ def test_cached_and_live_training_give_the_same_loss_and_predictions(cache, toy_
     torch.testing.assert_close(tok_cache, tok_live, rtol=2e-3, atol=2e-3)
 
 
+def test_cached_training_runs_under_cpu_autocast(cache, toy_dataset):
+    """`--policy.use_amp=true` on a CPU: lerobot-train's accelerate autocasts to bfloat16 around
+    forward; the float16 rows of the cache are read outside it and the loss stays the fp32 one."""
+    cfg = cfg_for(feature_cache=str(cache))
+    torch.manual_seed(0)
+    policy = NeonPolicy(cfg)
+    batch, stats = _first_batch(toy_dataset, cfg)
+    pre, _ = make_neon_pre_post_processors(cfg, stats)
+    b = {k: v for k, v in pre(dict(batch)).items() if k != CAM}
+    fp32, _ = policy(b)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        amp, _ = policy(b)
+    amp.backward()
+    torch.testing.assert_close(amp.float(), fp32, rtol=5e-2, atol=1e-3)
+    assert all(
+        p.grad.dtype == torch.float32 and p.grad.isfinite().all()
+        for p in policy.parameters()
+        if p.grad is not None
+    )
+
+
 @pytest.mark.slow
 def test_two_process_build_equals_one_process(cache, toy_dataset, tmp_path):
     out = tmp_path / "ddp"

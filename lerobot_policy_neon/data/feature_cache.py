@@ -39,6 +39,9 @@ from .episode_frames import decodes_by_episode, frames_in_order
 
 FORMAT_VERSION = 2  # 2: the text store holds per-token states
 CACHE_FILE = "cache.json"
+# stored rows are read as they are, also under `--policy.use_amp` (CPU autocast's bf16 refuses to
+# concatenate the float16 rows); the policy's own layers autocast what they compute from them
+READ_OUTSIDE_AUTOCAST = torch.autocast(device_type="cpu", enabled=False)
 STORE_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
 
 
@@ -430,6 +433,7 @@ class FeatureCache:
         """One stored view per sample (0 is the unaugmented frame), for training; None if none stored."""
         return torch.randint(0, self.layout.views, (n,)) if self.layout.views > 1 else None
 
+    @READ_OUTSIDE_AUTOCAST
     def lookup(
         self, index: torch.Tensor, tasks: list[str], deltas: list[int], views: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -445,6 +449,7 @@ class FeatureCache:
         mask = torch.cat([torch.nn.functional.pad(m, (0, n - m.shape[1])) for m in masks])
         return tokens, mask
 
+    @READ_OUTSIDE_AUTOCAST
     def lookup_split(
         self, index: torch.Tensor, tasks: list[str], deltas: list[int], views: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
