@@ -38,9 +38,7 @@ PRESET = ROOT / "configs" / "cpu_demo.json"
 REPO = "neon/amp_training"
 
 
-def batches(root: Path, cfg: NeonConfig, batch_size: int):
-    meta = LeRobotDataset(REPO, root=root, video_backend="pyav").meta
-    fps = meta.fps
+def batches(root: Path, cfg: NeonConfig, batch_size: int, fps: int):
     delta = {"action": [i / fps for i in cfg.action_delta_indices]}
     ds = LeRobotDataset(REPO, root=root, delta_timestamps=delta, video_backend="pyav")
     loader = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, drop_last=True)
@@ -109,7 +107,7 @@ def main() -> None:
         policies["bf16"] = copy.deepcopy(policies["fp32"])
         opts = {k: torch.optim.AdamW(p.get_optim_params(), lr=1e-4) for k, p in policies.items()}
         pre, _ = make_neon_pre_post_processors(cfg, meta.stats)
-        it = batches(cache / "dataset", cfg, args.batch_size)
+        it = batches(cache / "dataset", cfg, args.batch_size, meta.fps)
         times = {k: [] for k in policies}
         losses = {k: [] for k in policies}
         for i in range(args.steps + 2):

@@ -115,6 +115,8 @@ def test_cached_training_runs_under_cpu_autocast(cache, toy_dataset):
     fp32, _ = policy(b)
     with torch.autocast("cpu", dtype=torch.bfloat16):
         amp, _ = policy(b)
+        policy.cache.lookup(b["index"], b["task"], cfg.observation_delta_indices)  # a nested read
+        assert torch.is_autocast_enabled("cpu")  # reads leave the caller's autocast as it was
     amp.backward()
     torch.testing.assert_close(amp.float(), fp32, rtol=5e-2, atol=1e-3)
     assert all(

@@ -21,6 +21,7 @@ with the shards it has and never reads a torn one. Shard k belongs to rank k % w
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -39,9 +40,6 @@ from .episode_frames import decodes_by_episode, frames_in_order
 
 FORMAT_VERSION = 2  # 2: the text store holds per-token states
 CACHE_FILE = "cache.json"
-# stored rows are read as they are, also under `--policy.use_amp` (CPU autocast's bf16 refuses to
-# concatenate the float16 rows); the policy's own layers autocast what they compute from them
-READ_OUTSIDE_AUTOCAST = torch.autocast(device_type="cpu", enabled=False)
 STORE_DTYPES = {"float16": torch.float16, "bfloat16": torch.bfloat16, "float32": torch.float32}
 
 
@@ -328,6 +326,20 @@ def _write_videoless_dataset(src: Path, dst: Path, cameras: list[str]) -> None:
 
 
 # ------------------------------------------------------------------------------------------ read
+def _read_outside_autocast(read):
+    """Stored rows are read as they are, also under `--policy.use_amp` (CPU autocast's bfloat16
+    refuses to concatenate the float16 rows); the policy's layers autocast what they compute from
+    them. A fresh context per call: one shared autocast object, entered again by a nested read
+    (`lookup` -> `lookup_split`), would leave autocast off after it."""
+
+    @functools.wraps(read)
+    def outside(*args, **kwargs):
+        with torch.autocast(device_type="cpu", enabled=False):
+            return read(*args, **kwargs)
+
+    return outside
+
+
 class FeatureCache:
     """Reads cached backbone outputs for a batch's dataset frame indices (memory-mapped shards)."""
 
@@ -433,7 +445,7 @@ class FeatureCache:
         """One stored view per sample (0 is the unaugmented frame), for training; None if none stored."""
         return torch.randint(0, self.layout.views, (n,)) if self.layout.views > 1 else None
 
-    @READ_OUTSIDE_AUTOCAST
+    @_read_outside_autocast
     def lookup(
         self, index: torch.Tensor, tasks: list[str], deltas: list[int], views: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -449,7 +461,7 @@ class FeatureCache:
         mask = torch.cat([torch.nn.functional.pad(m, (0, n - m.shape[1])) for m in masks])
         return tokens, mask
 
-    @READ_OUTSIDE_AUTOCAST
+    @_read_outside_autocast
     def lookup_split(
         self, index: torch.Tensor, tasks: list[str], deltas: list[int], views: torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
