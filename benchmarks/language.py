@@ -10,11 +10,12 @@ each scene once per thing its instruction could name; seeds from 1000),
 the feature cache, one Neon policy (CPU preset) trained with the unchanged `lerobot-train`, then on
 held-out seeds (5000+) for each task: success with the recorded phrasings, with held-out phrasings,
 counterfactual swaps (same scene, the instruction names something else: success at the named one and
-the follow rate), and a nonsense instruction (recorded). Beside them, on the same seeds: the scripted
+the follow rate), whether the first object engaged is the named one (`chose_named`, where each
+alternative is an object: listening apart from doing), and a nonsense instruction (recorded). Beside them, on the same seeds: the scripted
 expert, the language-blind expert and chance. A finished suite's report is kept and skipped on a rerun;
 a kept recording is reused only if the sim's code (the tasks and their experts) and the scenes per
 task are those it was recorded with, else it is recorded again (and its cache rebuilt).
-Last line: {"tasks": {"<task>": {"success", "heldout_phrasing", "follow_rate", "expert",
+Last line: {"tasks": {"<task>": {"success", "heldout_phrasing", "follow_rate", ["chose_named",] "expert",
 "language_blind", "chance"}}, "train_minutes": <the longest suite's cache + training>}.
 """
 
@@ -207,6 +208,7 @@ def main() -> int:
         "heldout_phrasing",
         "swap_success",
         "follow_rate",
+        "chose_named",
         "expert",
         "language_blind",
         "chance",
@@ -215,13 +217,14 @@ def main() -> int:
     print("|---|" + "---|" * (len(cols) + 1))
     for task, r in tasks.items():
         odd = " / ".join(f"{v:.0%}" for v in r["nonsense"].values())
-        print(f"| {task} | " + " | ".join(f"{r[c]:.0%}" for c in cols) + f" | {odd} |")
+        cells = (f"{r[c]:.0%}" if c in r else "-" for c in cols)  # chose_named: object-naming tasks only
+        print(f"| {task} | " + " | ".join(cells) + f" | {odd} |")
     print(f"cache + training minutes per suite: {minutes}")
-    keep = ("success", "heldout_phrasing", "follow_rate", "expert", "language_blind", "chance")
+    keep = ("success", "heldout_phrasing", "follow_rate", "chose_named", "expert", "language_blind", "chance")
     print(
         json.dumps(
             {
-                "tasks": {t: {k: round(r[k], 3) for k in keep} for t, r in tasks.items()},
+                "tasks": {t: {k: round(r[k], 3) for k in keep if k in r} for t, r in tasks.items()},
                 "train_minutes": max(minutes.values()),
                 "train_minutes_per_suite": minutes,
                 "fusion": args.fusion,

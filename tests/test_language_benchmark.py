@@ -26,6 +26,7 @@ def test_language_quick_covers_each_family_with_its_baselines(tmp_path):
             "success",
             "heldout_phrasing",
             "follow_rate",
+            "chose_named",
             "expert",
             "language_blind",
             "chance",

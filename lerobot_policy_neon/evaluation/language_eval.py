@@ -4,15 +4,52 @@ On the same held-out seeds (same scenes): success with the recorded phrasings; s
 phrasings no recording uses (`heldout_templates`); counterfactual swaps, where the same scene's
 instruction names another object or goal (success at the named one, and the follow rate: the share
 of swaps whose executed target is the newly named one); and a nonsense instruction (what the
-policy then does is recorded, not scored). The policy is fed as `lerobot-eval` feeds it
+policy then does is recorded, not scored). Where every alternative names an object (the object and
+long suites), `chose_named` splits listening from doing: the share of recorded-instruction episodes
+whose first object engaged (a palm touched it, or it moved) is the named one, succeeded or not. The policy is fed as `lerobot-eval` feeds it
 (evaluation/policy_actor.py); the episode loop is sim/rollout.py's.
 """
 
 from __future__ import annotations
 
+import numpy as np
 from tqdm import tqdm
 
 NONSENSE = "zorp the quibble twice"
+
+
+class FirstEngaged:
+    """`run_episode`'s on_step: the first of the task's objects a palm touches or that moves more
+    than the tasks' MOVED_TOL from where the first control step found it (as `Disturbance` judges)."""
+
+    def __init__(self):
+        self.start: dict | None = None
+        self.body: str | None = None
+
+    def __call__(self, env, obs) -> None:
+        from ..sim.tasks.base import MOVED_TOL, body_pos, palm_contacts
+
+        if self.body is not None:
+            return
+        bodies = env.task_obj.objects()
+        if self.start is None:
+            self.start = {b: body_pos(env.data, b)[:2] for b in bodies}
+            return
+        touched = sorted(palm_contacts(env.model, env.data) & set(bodies))
+        moved = [b for b in bodies if np.linalg.norm(body_pos(env.data, b)[:2] - self.start[b]) > MOVED_TOL]
+        self.body = (touched or moved or [None])[0]
+
+
+def object_of(task, body: str | None) -> dict | None:
+    """The alternative that engaging `body` carries out (the task's own reading of a touch)."""
+    return None if body is None else task.executed(False, f"touched {body}")
+
+
+def names_objects(task) -> bool:
+    """Does every alternative of the task name one of its objects?"""
+    return sorted(map(str, task.alternatives())) == sorted(
+        map(str, filter(None, (object_of(task, b) for b in task.objects())))
+    )
 
 
 def _swap(alternatives: list[dict], named: dict) -> dict:
@@ -28,8 +65,14 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     envs = {p: NeonG1Env(task=task, image_size=image_size, phrasing=p) for p in ("train", "heldout")}
     env = envs["train"]
     rec = {"success": [], "heldout_phrasing": [], "swap_success": [], "followed": [], "nonsense": []}
+    env.reset(seed=seeds[0])
+    if names_objects(env.task_obj):
+        rec["chose_named"] = []
     for seed in tqdm(seeds, desc=f"language {task}", disable=not progress, unit="scene"):
-        rec["success"].append(run_episode(env, actor, seed).success)
+        first = FirstEngaged()
+        rec["success"].append(run_episode(env, actor, seed, on_step=first).success)
+        if "chose_named" in rec:
+            rec["chose_named"].append(object_of(env.task_obj, first.body) == env.task_obj.slots())
         rec["heldout_phrasing"].append(run_episode(envs["heldout"], actor, seed).success)
         env.reset(seed=seed)
         named = env.task_obj.slots()
