@@ -121,6 +121,15 @@ def build_parser() -> argparse.ArgumentParser:
     inf.add_argument("--dataset.repo_id", dest="repo_id", required=True)
     inf.add_argument("--dataset.root", dest="root", required=True, help="a --every-instruction recording")
     inf.add_argument("--horizon", type=int, default=8, help="chunk steps compared")
+    lang = ev_sub.add_parser(
+        "language",
+        help="closed loop in the sim: recorded and held-out phrasings, swaps, the first object chosen, nonsense",
+    )
+    lang.add_argument("--policy.path", dest="policy_path", required=True)
+    lang.add_argument("--task", required=True, help="a suite task (e.g. push_then_touch)")
+    lang.add_argument("--episodes", type=int, default=50, help="held-out scenes")
+    lang.add_argument("--seed", type=int, default=5000, help="the first scene's seed")
+    lang.add_argument("--image-size", type=int, default=128)
     srv = sub.add_parser("serve", help="serve a checkpoint over HTTP (GET /health, POST /predict, ...)")
     srv.add_argument("--policy.path", dest="policy_path", required=True)
     srv.add_argument("--host", default="127.0.0.1", help="bind address (non-loopback needs --token)")
@@ -215,6 +224,14 @@ def main(argv: list[str] | None = None) -> int:
         from .evaluation.instruction_follow import instruction_follow
 
         print(json.dumps(instruction_follow(args.policy_path, args.repo_id, args.root, args.horizon)))
+        return 0
+    if args.command == "eval" and args.eval_command == "language":
+        from .evaluation.language_eval import language_report
+        from .evaluation.policy_actor import PolicyActor
+
+        seeds = list(range(args.seed, args.seed + args.episodes))
+        actor = PolicyActor(args.policy_path)
+        print(json.dumps(language_report(actor, args.task, seeds, args.image_size)))
         return 0
     if args.command == "eval":
         from .evaluation.open_loop import open_loop_eval

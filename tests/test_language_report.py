@@ -33,3 +33,19 @@ def test_first_object_engaged_is_the_one_the_actor_went_for():
     assert blind["chose_named"] == blind["success"]
     assert 0 < blind["chose_named"] < 1
     env.close()
+
+
+def test_cli_reports_a_checkpoint_on_held_out_scenes(tmp_path, capsys):
+    import json
+
+    from serving_helpers import save_tiny_checkpoint
+
+    from lerobot_policy_neon.cli import main as neon
+
+    ckpt = save_tiny_checkpoint(tmp_path / "ckpt")  # random weights: the path, not the learning
+    args = ["eval", "language", f"--policy.path={ckpt}", "--task", "push_then_touch", "--episodes", "1"]
+    assert neon([*args, "--image-size", "64"]) == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert report["episodes"] == 1
+    assert report["chose_named"] in (0.0, 1.0) and report["follow_rate"] in (0.0, 1.0)
+    assert sum(report["nonsense"].values()) == 1.0
