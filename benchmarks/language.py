@@ -2,7 +2,7 @@
 
     python benchmarks/language.py [--suites g1_object g1_goal g1_long] [--episodes 100] [--steps 2000]
                                   [--eval-episodes 50] [--fusion query+film] [--out outputs/language]
-                                  [--preset configs/cpu_demo.json] [--train-seed 1000]
+                                  [--preset configs/cpu_demo.json] [--train-seeds 1000 [1001 ...]]
     python benchmarks/language.py --quick   # tiny twins (CNN and video-language families): the path only
 
 Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record --every-instruction`:
@@ -12,7 +12,9 @@ held-out seeds (5000+) for each task: success with the recorded phrasings, with 
 counterfactual swaps (same scene, the instruction names something else: success at the named one and
 the follow rate), whether the first object engaged is the named one (`chose_named`, where each
 alternative is an object: listening apart from doing), and a nonsense instruction (recorded). Beside them, on the same seeds: the scripted
-expert, the language-blind expert and chance. A finished suite's report is kept and skipped on a rerun;
+expert, the language-blind expert and chance. With several training seeds each seed trains its own
+policy on the same recording and cache; the table shows means over seeds, each seed's success and the
+Wilson interval of the pooled episodes. A finished suite's (and seed's) report is kept and skipped on a rerun;
 a kept recording is reused only if the sim's code (the tasks and their experts) and the scenes per
 task are those it was recorded with, else it is recorded again (and its cache rebuilt).
 Last line: {"tasks": {"<task>": {"success", "heldout_phrasing", "follow_rate", ["chose_named",] "expert",
@@ -33,6 +35,7 @@ from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from lerobot_policy_neon.evaluation.language_eval import pool_training_seeds  # noqa: E402
 from lerobot_policy_neon.sim.suites import suite_tasks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,7 +75,7 @@ def _policy_args(backbone: str, quick: bool, fusion: str, preset: Path) -> list[
     ]
 
 
-def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
+def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float]:
     from lerobot_policy_neon.configuration_neon import NeonConfig
     from lerobot_policy_neon.data.feature_cache import build_feature_cache
     from lerobot_policy_neon.sim.record import record_suite
@@ -80,7 +83,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
     image = 64 if args.quick else args.policy["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
     run = "" if args.preset == PRESET else f"_{args.preset.stem}"  # one checkpoint per preset and seed
-    run += "" if args.train_seed == TRAIN_SEED else f"_seed{args.train_seed}"
+    run += "" if seed == TRAIN_SEED else f"_seed{seed}"
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
         args.out / f"cache_{tag}",
@@ -137,7 +140,7 @@ def train_suite(suite: str, backbone: str, args) -> tuple[Path, float]:
         f"--policy.scheduler_warmup_steps={min(100, args.steps // 10)}",
         f"--policy.scheduler_decay_steps={args.steps}",
         f"--output_dir={train}",
-        f"--seed={args.train_seed}",
+        f"--seed={seed}",
     ]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL if args.quick else None)
     return train / "checkpoints" / "last" / "pretrained_model", (cache_s + time.perf_counter() - t0) / 60
@@ -162,6 +165,10 @@ def evaluate_suite(suite: str, ckpt: Path, args) -> dict:
     }
 
 
+def _rounded(v):
+    return [round(x, 3) for x in v] if isinstance(v, list) else round(v, 3)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--suites", nargs="+", default=["g1_object", "g1_goal", "g1_long"])
@@ -174,10 +181,11 @@ def main() -> int:
         "--preset", type=Path, default=PRESET, help="the training preset (a lerobot-train config)"
     )
     ap.add_argument(
-        "--train-seed",
+        "--train-seeds",
         type=int,
-        default=TRAIN_SEED,
-        help="lerobot-train's seed (the recording keeps its own, 1000): several give a figure's spread",
+        nargs="+",
+        default=[TRAIN_SEED],
+        help="lerobot-train's seeds, one policy each (the recording keeps its own, 1000): a figure's spread",
     )
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
@@ -189,20 +197,27 @@ def main() -> int:
     tasks, minutes = {}, {}
     for backbone in families:
         for suite in args.suites:
-            tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
-            tag += "" if args.preset == PRESET else f"_{args.preset.stem}"
-            tag += "" if args.train_seed == TRAIN_SEED else f"_seed{args.train_seed}"
-            done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
-            if done.is_file():
-                report = json.loads(done.read_text())
-            else:
-                ckpt, train_min = train_suite(suite, backbone, args)
-                report = {"train_minutes": train_min, "tasks": evaluate_suite(suite, ckpt, args)}
-                done.write_text(json.dumps(report, indent=2))
-            minutes[f"{suite}/{backbone}"] = round(report["train_minutes"], 1)
-            for task, r in report["tasks"].items():
+            per_seed = []
+            for seed in args.train_seeds:
+                tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
+                tag += "" if args.preset == PRESET else f"_{args.preset.stem}"
+                tag += "" if seed == TRAIN_SEED else f"_seed{seed}"
+                done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
+                if done.is_file():
+                    report = json.loads(done.read_text())
+                else:
+                    ckpt, train_min = train_suite(suite, backbone, args, seed)
+                    report = {"train_minutes": train_min, "tasks": evaluate_suite(suite, ckpt, args)}
+                    done.write_text(json.dumps(report, indent=2))
+                per_seed.append(report)
+            minutes[f"{suite}/{backbone}"] = round(max(r["train_minutes"] for r in per_seed), 1)
+            for task in per_seed[0]["tasks"]:
+                r = pool_training_seeds([rep["tasks"][task] for rep in per_seed])
                 tasks[task if len(families) == 1 else f"{task}/{backbone}"] = r
+    seeds = args.train_seeds
     print(f"\n{args.eval_episodes} held-out scenes per task (seeds {EVAL_SEED}+), fusion={args.fusion}")
+    if len(seeds) > 1:
+        print(f"means over {len(seeds)} policies (training seeds {', '.join(map(str, seeds))})")
     cols = (
         "success",
         "heldout_phrasing",
@@ -219,15 +234,22 @@ def main() -> int:
         odd = " / ".join(f"{v:.0%}" for v in r["nonsense"].values())
         cells = (f"{r[c]:.0%}" if c in r else "-" for c in cols)  # chose_named: object-naming tasks only
         print(f"| {task} | " + " | ".join(cells) + f" | {odd} |")
+    if len(seeds) > 1:
+        for task, r in tasks.items():
+            each = ", ".join(f"{v:.0%}" for v in r["success_per_seed"])
+            low, high = r["success_ci95"]
+            print(f"{task}: success per seed {each}; pooled {r['success']:.0%} [{low:.0%}, {high:.0%}]")
     print(f"cache + training minutes per suite: {minutes}")
     keep = ("success", "heldout_phrasing", "follow_rate", "chose_named", "expert", "language_blind", "chance")
+    keep += ("success_per_seed", "success_ci95") if len(seeds) > 1 else ()
     print(
         json.dumps(
             {
-                "tasks": {t: {k: round(r[k], 3) for k in keep if k in r} for t, r in tasks.items()},
+                "tasks": {t: {k: _rounded(r[k]) for k in keep if k in r} for t, r in tasks.items()},
                 "train_minutes": max(minutes.values()),
                 "train_minutes_per_suite": minutes,
                 "fusion": args.fusion,
+                "training_seeds": seeds,
             }
         )
     )

@@ -7,10 +7,13 @@ import json
 import os
 import sys
 
+from .sim.suites import LANGUAGE_AXES, SUITES
 from .synth import cli as synth_cli
 
 # Sub-commands whose remaining arguments go to a LeRobot parser (which checks them itself).
 FORWARDS_REST = ("policy-server", "cache-features", "demo")
+# Tasks whose instruction decides what to do (the object, goal and long suites): `neon eval language`.
+LANGUAGE_TASKS = tuple(t for axis in LANGUAGE_AXES for t in SUITES[f"g1_{axis}"])
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -126,7 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="closed loop in the sim: recorded and held-out phrasings, swaps, the first object chosen, nonsense",
     )
     lang.add_argument("--policy.path", dest="policy_path", required=True)
-    lang.add_argument("--task", required=True, help="a suite task (e.g. push_then_touch)")
+    lang.add_argument("--task", required=True, choices=LANGUAGE_TASKS, help="a task the instruction decides")
     lang.add_argument("--episodes", type=int, default=50, help="held-out scenes")
     lang.add_argument("--seed", type=int, default=5000, help="the first scene's seed")
     lang.add_argument("--image-size", type=int, default=128)
@@ -229,6 +232,12 @@ def main(argv: list[str] | None = None) -> int:
         from .evaluation.language_eval import language_report
         from .evaluation.policy_actor import PolicyActor
 
+        # a Hub id is "owner/name"; anything else that is not a folder here is a mistyped path
+        looks_local = args.policy_path.startswith((".", "/", "~")) or args.policy_path.count("/") > 1
+        if looks_local and not os.path.isdir(os.path.expanduser(args.policy_path)):
+            parser.error(
+                f"--policy.path={args.policy_path}: no such folder (expected a pretrained_model folder)"
+            )
         seeds = list(range(args.seed, args.seed + args.episodes))
         actor = PolicyActor(args.policy_path)
         print(json.dumps(language_report(actor, args.task, seeds, args.image_size)))

@@ -121,7 +121,10 @@ def test_every_subcommand_refuses_a_flag_it_does_not_know(capsys):
         if words[0] in FORWARDS_REST:  # the rest goes to a LeRobot parser, which checks it itself
             continue
         required = [a for a in sub._actions if a.required]
-        args = [f"{a.option_strings[-1]}=1" if a.option_strings else "1" for a in required]
+        value = {a.dest: next(iter(a.choices)) if a.choices else "1" for a in required}
+        args = [
+            f"{a.option_strings[-1]}={value[a.dest]}" if a.option_strings else value[a.dest] for a in required
+        ]
         with pytest.raises(SystemExit) as e:
             main([*words, *args, "--bogus-flag=1"])
         err = capsys.readouterr().err

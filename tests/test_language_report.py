@@ -4,7 +4,7 @@ engaged first, and it is defined only where every alternative names an object.""
 import pytest
 import torch
 
-from lerobot_policy_neon.evaluation.language_eval import language_report, names_objects
+from lerobot_policy_neon.evaluation.language_eval import language_report, names_objects, pool_training_seeds
 from lerobot_policy_neon.sim.baselines import LanguageBlindExpert
 from lerobot_policy_neon.sim.env import NeonG1Env
 from lerobot_policy_neon.sim.expert import ExpertActor
@@ -49,3 +49,40 @@ def test_cli_reports_a_checkpoint_on_held_out_scenes(tmp_path, capsys):
     assert report["episodes"] == 1
     assert report["chose_named"] in (0.0, 1.0) and report["follow_rate"] in (0.0, 1.0)
     assert sum(report["nonsense"].values()) == 1.0
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        (["--policy.path=/no/such/ckpt", "--task", "push_then_touch"], "/no/such/ckpt: no such folder"),
+        (["--policy.path=.", "--task", "reach_point"], "invalid choice: 'reach_point'"),
+    ],
+)
+def test_cli_names_a_bad_path_or_a_task_without_alternatives(args, named, capsys):
+    from lerobot_policy_neon.cli import main as neon
+
+    with pytest.raises(SystemExit):
+        neon(["eval", "language", *args])
+    assert named in capsys.readouterr().err
+
+
+def _report(success: float, follow: float, episodes: int = 50) -> dict:
+    return {
+        "success": success,
+        "follow_rate": follow,
+        "language_blind": 0.4,
+        "nonsense": {"nothing": 0.0, "the scene's own": success, "another": 1.0 - success},
+        "episodes": episodes,
+    }
+
+
+def test_seeds_pool_into_means_each_run_and_the_interval_of_all_episodes():
+    pooled = pool_training_seeds([_report(0.58, 0.4), _report(0.08, 0.12), _report(0.02, 0.04)])
+    assert pooled["success"] == pytest.approx(0.68 / 3) and pooled["follow_rate"] == pytest.approx(0.56 / 3)
+    assert pooled["language_blind"] == pytest.approx(0.4)  # the same scenes' baseline stays what it was
+    assert pooled["success_per_seed"] == [0.58, 0.08, 0.02] and pooled["seeds"] == 3
+    assert pooled["nonsense"]["another"] == pytest.approx(1 - 0.68 / 3)
+    low, high = pooled["success_ci95"]  # Wilson of 34 wins in 150 episodes
+    assert (low, high) == (0.167, 0.3)
+    with pytest.raises(ValueError, match=r"different scene counts: \[50, 20\]"):
+        pool_training_seeds([_report(0.5, 0.5), _report(0.5, 0.5, episodes=20)])

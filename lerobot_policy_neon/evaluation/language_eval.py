@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
+from .intervals import wilson
+
 NONSENSE = "zorp the quibble twice"
 
 
@@ -92,4 +94,23 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     out["follow_rate"] = out.pop("followed")
     out["nonsense"] = {k: rec["nonsense"].count(k) / n for k in ("nothing", "the scene's own", "another")}
     out["episodes"] = n
+    return out
+
+
+def pool_training_seeds(reports: list[dict]) -> dict:
+    """One task's language reports from policies trained with different seeds (same scenes), as one:
+    each rate is the mean over seeds, `success_per_seed` keeps each run's, and `success_ci95` is the
+    Wilson interval of the pooled episodes (seeds x scenes): the spread a single run hides."""
+    if not reports:
+        raise ValueError("pool_training_seeds needs at least one report")
+    if len({r["episodes"] for r in reports}) != 1:
+        raise ValueError(f"reports cover different scene counts: {[r['episodes'] for r in reports]}")
+    n, seeds = reports[0]["episodes"], len(reports)
+    rates = [k for k, v in reports[0].items() if isinstance(v, float)]
+    out = {k: sum(r[k] for r in reports) / seeds for k in rates}
+    out["nonsense"] = {k: sum(r["nonsense"][k] for r in reports) / seeds for k in reports[0]["nonsense"]}
+    out["success_per_seed"] = [r["success"] for r in reports]
+    wins = round(sum(r["success"] * n for r in reports))
+    out["success_ci95"] = [round(x, 3) for x in wilson(wins, n * seeds)]
+    out["episodes"], out["seeds"] = n, seeds
     return out
