@@ -75,6 +75,13 @@ def _policy_args(backbone: str, quick: bool, fusion: str, preset: Path) -> list[
     ]
 
 
+def run_suffix(args, seed: int) -> str:
+    """What sets a run apart from the default preset and seed, in its report's and checkpoint's names."""
+    return ("" if args.preset == PRESET else f"_{args.preset.stem}") + (
+        "" if seed == TRAIN_SEED else f"_seed{seed}"
+    )
+
+
 def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float]:
     from lerobot_policy_neon.configuration_neon import NeonConfig
     from lerobot_policy_neon.data.feature_cache import build_feature_cache
@@ -82,8 +89,7 @@ def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float
 
     image = 64 if args.quick else args.policy["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
-    run = "" if args.preset == PRESET else f"_{args.preset.stem}"  # one checkpoint per preset and seed
-    run += "" if seed == TRAIN_SEED else f"_seed{seed}"
+    run = run_suffix(args, seed)  # one checkpoint per preset and seed
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
         args.out / f"cache_{tag}",
@@ -200,8 +206,7 @@ def main() -> int:
             per_seed = []
             for seed in args.train_seeds:
                 tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
-                tag += "" if args.preset == PRESET else f"_{args.preset.stem}"
-                tag += "" if seed == TRAIN_SEED else f"_seed{seed}"
+                tag += run_suffix(args, seed)
                 done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
                 if done.is_file():
                     report = json.loads(done.read_text())

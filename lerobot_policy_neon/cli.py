@@ -232,12 +232,6 @@ def main(argv: list[str] | None = None) -> int:
         from .evaluation.language_eval import language_report
         from .evaluation.policy_actor import PolicyActor
 
-        # a Hub id is "owner/name"; anything else that is not a folder here is a mistyped path
-        looks_local = args.policy_path.startswith((".", "/", "~")) or args.policy_path.count("/") > 1
-        if looks_local and not os.path.isdir(os.path.expanduser(args.policy_path)):
-            parser.error(
-                f"--policy.path={args.policy_path}: no such folder (expected a pretrained_model folder)"
-            )
         seeds = list(range(args.seed, args.seed + args.episodes))
         actor = PolicyActor(args.policy_path)
         print(json.dumps(language_report(actor, args.task, seeds, args.image_size)))

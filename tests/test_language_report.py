@@ -51,19 +51,14 @@ def test_cli_reports_a_checkpoint_on_held_out_scenes(tmp_path, capsys):
     assert sum(report["nonsense"].values()) == 1.0
 
 
-@pytest.mark.parametrize(
-    "args, named",
-    [
-        (["--policy.path=/no/such/ckpt", "--task", "push_then_touch"], "/no/such/ckpt: no such folder"),
-        (["--policy.path=.", "--task", "reach_point"], "invalid choice: 'reach_point'"),
-    ],
-)
-def test_cli_names_a_bad_path_or_a_task_without_alternatives(args, named, capsys):
+def test_cli_names_a_bad_path_or_a_task_without_alternatives(capsys):
     from lerobot_policy_neon.cli import main as neon
 
+    with pytest.raises(FileNotFoundError, match="checkpoint /no/such/ckpt: no such folder"):
+        neon(["eval", "language", "--policy.path=/no/such/ckpt", "--task", "push_then_touch"])
     with pytest.raises(SystemExit):
-        neon(["eval", "language", *args])
-    assert named in capsys.readouterr().err
+        neon(["eval", "language", "--policy.path=.", "--task", "reach_point"])
+    assert "invalid choice: 'reach_point'" in capsys.readouterr().err
 
 
 def _report(success: float, follow: float, episodes: int = 50) -> dict:

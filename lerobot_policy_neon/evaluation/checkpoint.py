@@ -16,6 +16,11 @@ def load_policy(ckpt: str | Path, device: str = "cpu", **overrides):
 
     from .. import modeling_neon
 
+    path = str(ckpt)
+    # a Hub id is "owner/name"; anything else that is not a folder here is a mistyped local path
+    # (huggingface_hub would answer with its repo-id rules instead)
+    if (path.startswith((".", "/", "~")) or path.count("/") > 1) and not Path(path).expanduser().is_dir():
+        raise FileNotFoundError(f"checkpoint {path}: no such folder (expected a pretrained_model folder)")
     config = None
     if overrides:
         config = PreTrainedConfig.from_pretrained(str(ckpt))
