@@ -107,12 +107,6 @@ class NeonConfig(PreTrainedConfig):
     # short episode is decided at its first frames, where only the words say what to do; later
     # frames can copy the motion already under way, and outnumber them ~10 to 1 (docs/suite.md).
     drop_n_last_frames: int = 0
-    # Training: loss weight of an episode's opening samples, those whose frame window reaches back
-    # before the episode's start (its first (n_obs_frames - 1) x frame_stride frames, found from the
-    # batch's `timestamp`), against 1 for the rest. There the robot has not moved yet, so only the
-    # words say which of the scene's objects the chunk goes for; a few frames later the motion under
-    # way says it too, and those frames outnumber the opening ones more the longer the episode.
-    opening_weight: float = 1.0
 
     # Decoder: "golf" (the "Parameter Golf v2" regression head) or "flow" (flow-matching DiT head).
     head_type: str = "golf"
@@ -203,8 +197,6 @@ class NeonConfig(PreTrainedConfig):
         parse_fusion(self.language_fusion)
         if self.drop_n_last_frames < 0:
             raise ValueError(f"NeonConfig.drop_n_last_frames={self.drop_n_last_frames} must be >= 0")
-        if self.opening_weight <= 0:
-            raise ValueError(f"NeonConfig.opening_weight={self.opening_weight} must be > 0")
         if self.language_contrast < 0 or self.language_contrast_margin <= 0:
             raise ValueError(
                 f"NeonConfig.language_contrast={self.language_contrast} must be >= 0 and "

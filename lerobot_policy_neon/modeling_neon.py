@@ -83,24 +83,8 @@ class NeonPolicy(PreTrainedPolicy):
             hinge = self._instruction_contrast(batch, per_sample, targets)
             info["contrast"] = hinge.detach().mean().item()
             per_sample = per_sample + self.config.language_contrast * hinge
-        if self.training and self.config.opening_weight != 1:
-            weight = self._opening_weights(batch, per_sample)
-            per_sample = per_sample * weight / weight.mean()
         loss = per_sample.mean() if reduction == "mean" else per_sample
         return loss, info
-
-    def _opening_weights(self, batch: dict, per_sample: Tensor) -> Tensor:
-        """(B,) `opening_weight` where a sample's frame window reaches before its episode's start, else 1."""
-        cfg = self.config
-        if "timestamp" not in batch:
-            raise KeyError(
-                f"NeonConfig.opening_weight={cfg.opening_weight} needs the batch's 'timestamp' (seconds "
-                "from the episode's start, as LeRobotDataset gives it); this batch has none"
-            )
-        frame = torch.as_tensor(batch["timestamp"], device=per_sample.device).reshape(-1)
-        frame = frame * cfg.video_fps * cfg.frame_stride  # video_fps is the dataset's fps / frame_stride
-        opening = frame < (cfg.n_obs_frames - 1) * cfg.frame_stride - 0.5  # timestamps are rounded floats
-        return torch.where(opening, cfg.opening_weight, 1.0).to(per_sample.dtype)
 
     def _instruction_contrast(self, batch: dict, right: Tensor, targets: tuple) -> Tensor:
         """The margin loss of model/contrast.py: the same samples decoded with wrong instructions."""

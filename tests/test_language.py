@@ -132,28 +132,3 @@ def test_instruction_contrast_pairs_other_meanings_and_opens_a_margin():
     assert info["contrast"] < 0.05 and info["mse"] < 0.1
     with pytest.raises(ValueError, match="language_contrast_margin"):
         tiny_config(language_contrast_margin=0.0)
-
-
-def test_opening_weight_weighs_frames_whose_window_starts_before_the_episode():
-    torch.manual_seed(0)
-    batch = {
-        CAM: torch.rand(3, 1, 3, 64, 64),
-        "observation.state": torch.zeros(3, 17),
-        "task": ["push the red block"] * 3,
-        "action": torch.randn(3, 16, 17),
-        # 10 fps, 4-frame windows: frames 0 and 2 reach back before the episode's start, frame 3 does not
-        "timestamp": torch.tensor([0.0, 0.2, 0.3]),
-    }
-    plain = NeonPolicy(tiny_config(hidden_dim=32, n_heads=4)).train()
-    per_sample, _ = plain.forward(batch, reduction="none")
-    weighted = NeonPolicy(tiny_config(hidden_dim=32, n_heads=4, opening_weight=4.0)).train()
-    weighted.load_state_dict(plain.state_dict())
-    loss, _ = weighted.forward(batch)
-    w = torch.tensor([4.0, 4.0, 1.0])
-    assert torch.allclose(loss, (per_sample * w).sum() / w.sum(), rtol=1e-5)
-    assert not torch.allclose(loss, per_sample.mean(), rtol=1e-3)
-    assert torch.allclose(weighted.eval().forward(batch)[0], per_sample.mean(), rtol=1e-5)  # training only
-    with pytest.raises(KeyError, match="timestamp"):
-        weighted.train().forward({k: v for k, v in batch.items() if k != "timestamp"})
-    with pytest.raises(ValueError, match="opening_weight"):
-        tiny_config(opening_weight=0.0)
