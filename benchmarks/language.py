@@ -239,6 +239,13 @@ def main() -> int:
         odd = " / ".join(f"{v:.0%}" for v in r["nonsense"].values())
         cells = (f"{r[c]:.0%}" if c in r else "-" for c in cols)  # chose_named: object-naming tasks only
         print(f"| {task} | " + " | ".join(cells) + f" | {odd} |")
+    for task, r in tasks.items():  # which names the policies tell apart, over every seed's episodes
+        if "engaged_first" in r:
+            rows = "; ".join(
+                f"{named}: " + ", ".join(f"{e} {k}" for e, k in row.items())
+                for named, row in r["engaged_first"].items()
+            )
+            print(f"{task}: named -> first engaged (episodes): {rows}")
     if len(seeds) > 1:
         for task, r in tasks.items():
             each = ", ".join(f"{v:.0%}" for v in r["success_per_seed"])

@@ -26,12 +26,18 @@ def test_first_object_engaged_is_the_one_the_actor_went_for():
     env = NeonG1Env(task="push_then_touch", image_size=64)
     expert = language_report(ExpertActor(env), "push_then_touch", [5000, 5001], 64, progress=False)
     assert expert["chose_named"] == expert["success"] == 1.0
+    table = expert["engaged_first"]  # each scene's named block, engaged first
+    assert all(set(row) == {n} for n, row in table.items()) and sum(r[n] for n, r in table.items()) == 2
     # the language-blind expert pushes a block it guessed, perfectly: it chose the named block
     # exactly when it succeeded, and on these seeds it guessed wrong in some scenes and right in one
     seeds = list(range(5000, 5006))
     blind = language_report(LanguageBlindExpert(env, seed=0), "push_then_touch", seeds, 64, progress=False)
     assert blind["chose_named"] == blind["success"]
     assert 0 < blind["chose_named"] < 1
+    table = blind["engaged_first"]  # its wrong guesses are the off-diagonal episodes
+    off = sum(k for n, row in table.items() for e, k in row.items() if e != n)
+    assert sum(map(sum, (row.values() for row in table.values()))) == len(seeds)
+    assert off == round((1 - blind["chose_named"]) * len(seeds)) > 0
     env.close()
 
 
@@ -79,5 +85,9 @@ def test_seeds_pool_into_means_each_run_and_the_interval_of_all_episodes():
     assert pooled["nonsense"]["another"] == pytest.approx(1 - 0.68 / 3)
     low, high = pooled["success_ci95"]  # Wilson of 34 wins in 150 episodes
     assert (low, high) == (0.167, 0.3)
+    assert "engaged_first" not in pooled  # tasks that name no object have no table
+    tables = [{"red": {"red": 3, "blue": 1}}, {"red": {"blue": 2}, "green": {"none": 1}}]
+    both = pool_training_seeds([{**_report(0.5, 0.5), "engaged_first": t} for t in tables])
+    assert both["engaged_first"] == {"green": {"none": 1}, "red": {"blue": 3, "red": 3}}
     with pytest.raises(ValueError, match=r"different scene counts: \[50, 20\]"):
         pool_training_seeds([_report(0.5, 0.5), _report(0.5, 0.5, episodes=20)])

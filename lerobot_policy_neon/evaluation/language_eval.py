@@ -6,7 +6,9 @@ instruction names another object or goal (success at the named one, and the foll
 of swaps whose executed target is the newly named one); and a nonsense instruction (what the
 policy then does is recorded, not scored). Where every alternative names an object (the object and
 long suites), `chose_named` splits listening from doing: the share of recorded-instruction episodes
-whose first object engaged (a palm touched it, or it moved) is the named one, succeeded or not. The policy is fed as `lerobot-eval` feeds it
+whose first object engaged (a palm touched it, or it moved) is the named one, succeeded or not, and
+`engaged_first` the same episodes as a confusion table (named -> first engaged -> episodes), which
+says which names a policy tells apart. The policy is fed as `lerobot-eval` feeds it
 (evaluation/policy_actor.py); the episode loop is sim/rollout.py's.
 """
 
@@ -69,12 +71,14 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     rec = {"success": [], "heldout_phrasing": [], "swap_success": [], "followed": [], "nonsense": []}
     env.reset(seed=seeds[0])
     if names_objects(env.task_obj):
-        rec["chose_named"] = []
+        rec["chose_named"], rec["engaged_first"] = [], []
     for seed in tqdm(seeds, desc=f"language {task}", disable=not progress, unit="scene"):
         first = FirstEngaged()
         rec["success"].append(run_episode(env, actor, seed, on_step=first).success)
         if "chose_named" in rec:
-            rec["chose_named"].append(object_of(env.task_obj, first.body) == env.task_obj.slots())
+            engaged = object_of(env.task_obj, first.body)
+            rec["chose_named"].append(engaged == env.task_obj.slots())
+            rec["engaged_first"].append((slot_label(env.task_obj.slots()), slot_label(engaged) or "none"))
         rec["heldout_phrasing"].append(run_episode(envs["heldout"], actor, seed).success)
         env.reset(seed=seed)
         named = env.task_obj.slots()
@@ -90,11 +94,25 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     for e in envs.values():
         e.close()
     n = len(seeds)
-    out = {k: sum(v) / n for k, v in rec.items() if k != "nonsense"}
+    out = {k: sum(v) / n for k, v in rec.items() if k not in ("nonsense", "engaged_first")}
+    if "engaged_first" in rec:
+        out["engaged_first"] = confusion(rec["engaged_first"])
     out["follow_rate"] = out.pop("followed")
     out["nonsense"] = {k: rec["nonsense"].count(k) / n for k in ("nothing", "the scene's own", "another")}
     out["episodes"] = n
     return out
+
+
+def confusion(pairs: list[tuple[str, str]], *tables: dict) -> dict[str, dict[str, int]]:
+    """(named, engaged) pairs, plus tables already counted -> {named: {engaged: episodes}}, sorted."""
+    counts: dict[str, dict[str, int]] = {}
+    rows = [(n, e, 1) for n, e in pairs] + [
+        (n, e, k) for t in tables for n, r in t.items() for e, k in r.items()
+    ]
+    for named, engaged, k in rows:
+        row = counts.setdefault(named, {})
+        row[engaged] = row.get(engaged, 0) + k
+    return {n: dict(sorted(r.items())) for n, r in sorted(counts.items())}
 
 
 def pool_training_seeds(reports: list[dict]) -> dict:
@@ -110,6 +128,8 @@ def pool_training_seeds(reports: list[dict]) -> dict:
     out = {k: sum(r[k] for r in reports) / seeds for k in rates}
     out["nonsense"] = {k: sum(r["nonsense"][k] for r in reports) / seeds for k in reports[0]["nonsense"]}
     out["success_per_seed"] = [r["success"] for r in reports]
+    if all("engaged_first" in r for r in reports):  # episodes add up over seeds
+        out["engaged_first"] = confusion([], *(r["engaged_first"] for r in reports))
     wins = round(sum(r["success"] * n for r in reports))
     out["success_ci95"] = [round(x, 3) for x in wilson(wins, n * seeds)]
     out["episodes"], out["seeds"] = n, seeds
