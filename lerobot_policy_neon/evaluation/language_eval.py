@@ -14,6 +14,8 @@ says which names a policy tells apart. The policy is fed as `lerobot-eval` feeds
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 from tqdm import tqdm
 
@@ -71,14 +73,13 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     rec = {"success": [], "heldout_phrasing": [], "swap_success": [], "followed": [], "nonsense": []}
     env.reset(seed=seeds[0])
     if names_objects(env.task_obj):
-        rec["chose_named"], rec["engaged_first"] = [], []
+        rec["engaged_first"] = []
     for seed in tqdm(seeds, desc=f"language {task}", disable=not progress, unit="scene"):
         first = FirstEngaged()
         rec["success"].append(run_episode(env, actor, seed, on_step=first).success)
-        if "chose_named" in rec:
-            engaged = object_of(env.task_obj, first.body)
-            rec["chose_named"].append(engaged == env.task_obj.slots())
-            rec["engaged_first"].append((slot_label(env.task_obj.slots()), slot_label(engaged) or "none"))
+        if "engaged_first" in rec:
+            engaged = slot_label(object_of(env.task_obj, first.body)) or "none"
+            rec["engaged_first"].append((slot_label(env.task_obj.slots()), engaged))
         rec["heldout_phrasing"].append(run_episode(envs["heldout"], actor, seed).success)
         env.reset(seed=seed)
         named = env.task_obj.slots()
@@ -96,20 +97,19 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     n = len(seeds)
     out = {k: sum(v) / n for k, v in rec.items() if k not in ("nonsense", "engaged_first")}
     if "engaged_first" in rec:
-        out["engaged_first"] = confusion(rec["engaged_first"])
+        pairs = rec["engaged_first"]
+        out["chose_named"] = sum(named == engaged for named, engaged in pairs) / n
+        out["engaged_first"] = confusion((named, engaged, 1) for named, engaged in pairs)
     out["follow_rate"] = out.pop("followed")
     out["nonsense"] = {k: rec["nonsense"].count(k) / n for k in ("nothing", "the scene's own", "another")}
     out["episodes"] = n
     return out
 
 
-def confusion(pairs: list[tuple[str, str]], *tables: dict) -> dict[str, dict[str, int]]:
-    """(named, engaged) pairs, plus tables already counted -> {named: {engaged: episodes}}, sorted."""
+def confusion(counted: Iterable[tuple[str, str, int]]) -> dict[str, dict[str, int]]:
+    """(named, engaged, episodes) rows -> {named: {engaged: episodes}}, summed and sorted."""
     counts: dict[str, dict[str, int]] = {}
-    rows = [(n, e, 1) for n, e in pairs] + [
-        (n, e, k) for t in tables for n, r in t.items() for e, k in r.items()
-    ]
-    for named, engaged, k in rows:
+    for named, engaged, k in counted:
         row = counts.setdefault(named, {})
         row[engaged] = row.get(engaged, 0) + k
     return {n: dict(sorted(r.items())) for n, r in sorted(counts.items())}
@@ -129,7 +129,10 @@ def pool_training_seeds(reports: list[dict]) -> dict:
     out["nonsense"] = {k: sum(r["nonsense"][k] for r in reports) / seeds for k in reports[0]["nonsense"]}
     out["success_per_seed"] = [r["success"] for r in reports]
     if all("engaged_first" in r for r in reports):  # episodes add up over seeds
-        out["engaged_first"] = confusion([], *(r["engaged_first"] for r in reports))
+        tables = (r["engaged_first"] for r in reports)
+        out["engaged_first"] = confusion(
+            (n, e, k) for t in tables for n, row in t.items() for e, k in row.items()
+        )
     wins = round(sum(r["success"] * n for r in reports))
     out["success_ci95"] = [round(x, 3) for x in wilson(wins, n * seeds)]
     out["episodes"], out["seeds"] = n, seeds
