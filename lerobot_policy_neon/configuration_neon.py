@@ -67,6 +67,9 @@ class NeonConfig(PreTrainedConfig):
     # would otherwise say enough. 0 disables it (one decoder pass per step instead of two).
     language_contrast: float = 0.0
     language_contrast_margin: float = 0.5
+    # None: the one wrong instruction above (the batch's next sample's). k: each sample against up
+    # to k other meanings present in its batch, the hinge taken on the hardest (k + 1 decoder passes).
+    language_contrast_negatives: int | None = None
     pretrained_backbone_weights: bool = True  # torchvision ImageNet weights (from TORCH_HOME)
     select_layer: int | None = None  # decoder layer whose hidden states are used; None = family default
     freeze_backbone: bool = True
@@ -201,6 +204,11 @@ class NeonConfig(PreTrainedConfig):
             raise ValueError(
                 f"NeonConfig.language_contrast={self.language_contrast} must be >= 0 and "
                 f"language_contrast_margin={self.language_contrast_margin} > 0"
+            )
+        if self.language_contrast_negatives is not None and self.language_contrast_negatives < 1:
+            raise ValueError(
+                f"NeonConfig.language_contrast_negatives={self.language_contrast_negatives} must be "
+                "None (the batch's next instruction) or >= 1 (wrong meanings per sample)"
             )
         if not 0.0 <= self.paraphrase_prob <= 1.0:
             raise ValueError(f"NeonConfig.paraphrase_prob={self.paraphrase_prob} must be in [0, 1]")

@@ -20,7 +20,7 @@ from .configuration_neon import NeonConfig
 from .feature_keys import OBS_AUDIO
 from .model.backbones import has_pretrained_source
 from .model.backbones.base import resize_frames
-from .model.contrast import contrast_hinge, wrong_instructions
+from .model.contrast import contrast_hinge, other_meanings, wrong_instructions
 from .model.frame_window import FrameWindow
 from .model.narration import Narration
 from .model.network import SAVED_PROCESSOR_DIR, NeonNetwork, family
@@ -89,12 +89,22 @@ class NeonPolicy(PreTrainedPolicy):
     def _instruction_contrast(self, batch: dict, right: Tensor, targets: tuple) -> Tensor:
         """The margin loss of model/contrast.py: the same samples decoded with wrong instructions."""
         _, text = self._state_and_text(batch)
-        wrong_text, differs = wrong_instructions(text, self.config.paraphrases)
-        if not differs.any():
-            return torch.zeros_like(right)
-        memory, mask, cond = self.decoder_inputs({**batch, TASK: wrong_text})
-        wrong = self.model.head.loss(memory, mask, cond, *targets)
-        return contrast_hinge(right, wrong, differs, self.config.language_contrast_margin)
+        k, margin = self.config.language_contrast_negatives, self.config.language_contrast_margin
+        if k is None:
+            rounds, differs = wrong_instructions(text, self.config.paraphrases)
+            rounds = [rounds] if differs.any() else []
+        else:
+            rounds, differs = (
+                other_meanings(text, self.config.paraphrases, k),
+                torch.ones(len(text), dtype=torch.bool),
+            )
+        hinges = []
+        for wrong_text in rounds:
+            memory, mask, cond = self.decoder_inputs({**batch, TASK: wrong_text})
+            wrong = self.model.head.loss(memory, mask, cond, *targets)
+            hinges.append(contrast_hinge(right, wrong, differs, margin))
+        # the hardest wrong meaning per sample (one round: the hinge itself)
+        return torch.stack(hinges).amax(0) if hinges else torch.zeros_like(right)
 
     @torch.no_grad()
     def predict_action_chunk(

@@ -105,7 +105,8 @@ def test_training_swaps_phrasings_of_the_same_meaning_and_evaluation_never_does(
     assert policy._paraphrase(["a red"]) == ["a red"]
 
 
-def test_instruction_contrast_pairs_other_meanings_and_opens_a_margin():
+@pytest.mark.parametrize("negatives", [None, 2])
+def test_instruction_contrast_pairs_other_meanings_and_opens_a_margin(negatives):
     from lerobot_policy_neon.model.contrast import wrong_instructions
 
     same = {"a red": ["b red"], "b red": ["a red"]}
@@ -113,7 +114,13 @@ def test_instruction_contrast_pairs_other_meanings_and_opens_a_margin():
     assert wrong == ["b red", "blue", "a red"] and differs.tolist() == [False, True, True]
 
     torch.manual_seed(0)
-    cfg = tiny_config(hidden_dim=32, n_heads=4, language_contrast=1.0, language_contrast_margin=0.5)
+    cfg = tiny_config(
+        hidden_dim=32,
+        n_heads=4,
+        language_contrast=1.0,
+        language_contrast_margin=0.5,
+        language_contrast_negatives=negatives,
+    )
     policy = NeonPolicy(cfg).train()
     opt = torch.optim.Adam(policy.get_optim_params(), lr=2e-3)
     batch = {
@@ -132,3 +139,17 @@ def test_instruction_contrast_pairs_other_meanings_and_opens_a_margin():
     assert info["contrast"] < 0.05 and info["mse"] < 0.1
     with pytest.raises(ValueError, match="language_contrast_margin"):
         tiny_config(language_contrast_margin=0.0)
+
+
+def test_other_meanings_pairs_every_sample_with_each_other_meaning_in_its_batch():
+    from lerobot_policy_neon.model.contrast import other_meanings
+
+    same = {"a red": ["b red"], "b red": ["a red"]}
+    text = ["a red", "blue", "b red", "green"]
+    rounds = other_meanings(text, same, k=5)
+    # three meanings: two rounds; a red and b red are one meaning, said as the batch first said it
+    assert rounds == [["blue", "green", "blue", "a red"], ["green", "a red", "green", "blue"]]
+    assert other_meanings(text, same, k=1) == rounds[:1]
+    assert other_meanings(["a red", "b red"], same, k=2) == []
+    with pytest.raises(ValueError, match="language_contrast_negatives"):
+        tiny_config(language_contrast_negatives=0)
