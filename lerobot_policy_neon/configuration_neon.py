@@ -68,7 +68,7 @@ class NeonConfig(PreTrainedConfig):
     language_contrast: float = 0.0
     language_contrast_margin: float = 0.5
     # None: the one wrong instruction above (the batch's next sample's). k: each sample against up
-    # to k other meanings present in its batch, the hinge taken on the hardest (k + 1 decoder passes).
+    # to k other meanings present in its batch, the hinges averaged (k + 1 decoder passes).
     language_contrast_negatives: int | None = None
     pretrained_backbone_weights: bool = True  # torchvision ImageNet weights (from TORCH_HOME)
     select_layer: int | None = None  # decoder layer whose hidden states are used; None = family default

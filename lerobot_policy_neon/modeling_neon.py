@@ -103,8 +103,8 @@ class NeonPolicy(PreTrainedPolicy):
             memory, mask, cond = self.decoder_inputs({**batch, TASK: wrong_text})
             wrong = self.model.head.loss(memory, mask, cond, *targets)
             hinges.append(contrast_hinge(right, wrong, differs, margin))
-        # the hardest wrong meaning per sample (one round: the hinge itself)
-        return torch.stack(hinges).amax(0) if hinges else torch.zeros_like(right)
+        # the mean over a sample's wrong meanings (one round: the hinge itself)
+        return torch.stack(hinges).mean(0) if hinges else torch.zeros_like(right)
 
     @torch.no_grad()
     def predict_action_chunk(

@@ -9,7 +9,7 @@ losses gives the word pathway a gradient on every frame, without labels beyond t
 task strings.
 
 `other_meanings` is the stronger pairing (`language_contrast_negatives`): every sample against up to
-k other meanings present in its batch, every pair a real difference, scored on the hardest of them.
+k other meanings present in its batch, every pair a real difference, the hinges averaged.
 When training has told all meanings apart but one pair, that pair then gets a signal on each of
 its samples instead of on the third of them whose neighbour happens to be the other one.
 """
