@@ -28,6 +28,7 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_policy_neon.configuration_neon import NeonConfig
+from lerobot_policy_neon.cpu_precision import cpu_bfloat16_is_native
 from lerobot_policy_neon.data.feature_cache import build_feature_cache, fill_features
 from lerobot_policy_neon.modeling_neon import NeonPolicy
 from lerobot_policy_neon.processor_neon import make_neon_pre_post_processors
@@ -122,10 +123,12 @@ def main() -> None:
         frames = meta.total_frames
         chunk = streamed_chunk_ms(policies["bf16"], cfg.cameras[0], cfg.image_size, args.steps)
     ms = {k: 1000 * statistics.median(v) for k, v in times.items()}
+    native = cpu_bfloat16_is_native()
     print(
         f"{args.suite}, {args.scenes} scenes per task ({frames} frames), CPU preset "
         f"({preset['backbone']}, {preset['image_size']} px, language_contrast {preset['language_contrast']}), "
-        f"batch {args.batch_size}, {args.steps} steps per mode, interleaved"
+        f"batch {args.batch_size}, {args.steps} steps per mode, interleaved; CPU bfloat16 in hardware "
+        f"(AVX-512 BF16 or AMX): {native}"
     )
     print("| mode | step ms p50 | loss, first step | loss, last step |")
     print("|---|---|---|---|")
@@ -149,6 +152,7 @@ def main() -> None:
                 "streamed_chunk_ms_p50_bf16_autocast": round(chunk["bf16"], 1),
                 "batch_size": args.batch_size,
                 "frames": frames,
+                "cpu_bfloat16_native": native,
             }
         )
     )

@@ -11,6 +11,7 @@ from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.policies.rtc.configuration_rtc import RTCConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from .cpu_precision import warn_if_cpu_autocast_is_emulated
 from .g1.embodiment import CONTROL_MODES
 
 HEAD_TYPES = ("golf", "flow")
@@ -181,6 +182,7 @@ class NeonConfig(PreTrainedConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        warn_if_cpu_autocast_is_emulated(self.use_amp, self.device)
         _choice("control_mode", self.control_mode, CONTROL_MODES)
         _choice("head_type", self.head_type, HEAD_TYPES)
         _choice("conditioning", self.conditioning, CONDITIONING)
