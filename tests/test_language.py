@@ -153,3 +153,38 @@ def test_other_meanings_pairs_every_sample_with_each_other_meaning_in_its_batch(
     assert other_meanings(["a red", "b red"], same, k=2) == []
     with pytest.raises(ValueError, match="language_contrast_negatives"):
         tiny_config(language_contrast_negatives=0)
+
+
+def test_two_negatives_average_the_hinges_of_both_wrong_meanings():
+    torch.manual_seed(0)
+    policy = NeonPolicy(
+        tiny_config(hidden_dim=32, n_heads=4, language_contrast=1.0, language_contrast_negatives=2)
+    )
+    opt = torch.optim.Adam(policy.get_optim_params(), lr=2e-3)
+    words = ["push the red block", "push the green block", "push the blue block"]
+    batch = {
+        CAM: torch.rand(1, 1, 3, 64, 64).expand(3, -1, -1, -1, -1),
+        "observation.state": torch.zeros(3, 17),
+        "task": words,
+        "action": torch.stack([torch.full((16, 17), v) for v in (1.0, 0.0, -1.0)]),
+    }
+    for _ in range(10):  # until the words change the output: at first every hinge is the margin
+        loss, _ = policy.forward(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    _, info = policy.forward(batch)  # training mode (the contrast's), no phrasing swaps configured
+    policy.config.language_contrast = 0.0  # the plain per-sample loss under any instruction
+    with torch.no_grad():
+        right = policy.forward(batch, reduction="none")[0]
+        hinges = torch.stack(
+            [
+                torch.relu(
+                    0.5
+                    - (policy.forward({**batch, "task": words[r:] + words[:r]}, reduction="none")[0] - right)
+                )
+                for r in (1, 2)
+            ]
+        )
+    assert not torch.allclose(hinges[0], hinges[1], atol=1e-3)  # the two wrong meanings differ
+    assert info["contrast"] == pytest.approx(hinges.mean().item(), rel=1e-4)
