@@ -20,16 +20,16 @@ import torch
 from torch import Tensor
 
 
-def wrong_instructions(text: list[str], paraphrases: dict[str, list[str]]) -> tuple[list[str], Tensor]:
-    """Each sample's wrong instruction (the next sample's, cyclic) and whether it differs in meaning."""
-    wrong = text[1:] + text[:1]
-    differs = [w != t and w not in paraphrases.get(t, ()) for t, w in zip(text, wrong, strict=True)]
-    return wrong, torch.tensor(differs, dtype=torch.bool)
-
-
 def meaning(text: str, paraphrases: dict[str, list[str]]) -> str:
     """One name for all phrasings of an instruction's meaning (the first of them in sort order)."""
     return min((text, *paraphrases.get(text, ())))
+
+
+def wrong_instructions(text: list[str], paraphrases: dict[str, list[str]]) -> tuple[list[str], Tensor]:
+    """Each sample's wrong instruction (the next sample's, cyclic) and whether it differs in meaning."""
+    wrong = text[1:] + text[:1]
+    differs = [meaning(w, paraphrases) != meaning(t, paraphrases) for t, w in zip(text, wrong, strict=True)]
+    return wrong, torch.tensor(differs, dtype=torch.bool)
 
 
 def other_meanings(text: list[str], paraphrases: dict[str, list[str]], k: int) -> list[list[str]]:
