@@ -246,6 +246,14 @@ def main() -> int:
                 for named, row in r["engaged_first"].items()
             )
             print(f"{task}: named -> first engaged (episodes): {rows}")
+    for task, r in tasks.items():  # which unseen wordings are misread, and as what
+        if "heldout_executed" not in r:  # a report kept from before the table existed
+            continue
+        rows = "; ".join(
+            f"{wording!r}: " + ", ".join(f"{did} {k}" for did, k in row.items())
+            for wording, row in r["heldout_executed"].items()
+        )
+        print(f"{task}: held-out wording -> carried out (episodes): {rows}")
     if len(seeds) > 1:
         for task, r in tasks.items():
             each = ", ".join(f"{v:.0%}" for v in r["success_per_seed"])

@@ -41,6 +41,27 @@ def test_first_object_engaged_is_the_one_the_actor_went_for():
     env.close()
 
 
+def test_held_out_wordings_are_tabled_by_what_was_carried_out():
+    from lerobot_policy_neon.sim.tasks.goal import HELDOUT
+
+    meaning = {w: g for g, ws in HELDOUT.items() for w in ws}
+    env = NeonG1Env(task="table_goal", image_size=64)
+    seeds = list(range(5000, 5006))
+    expert = language_report(ExpertActor(env), "table_goal", seeds, 64, progress=False)
+    table = expert["heldout_executed"]  # every unseen wording carried out as what it means
+    assert set(table) <= set(meaning) and all(
+        row == {meaning[w]: sum(row.values())} for w, row in table.items()
+    )
+    assert sum(map(sum, (row.values() for row in table.values()))) == len(seeds)
+    # the language-blind expert carries out a guess: a misread wording is exactly a failed episode
+    blind = language_report(LanguageBlindExpert(env, seed=0), "table_goal", seeds, 64, progress=False)
+    misread = sum(
+        k for w, row in blind["heldout_executed"].items() for did, k in row.items() if did != meaning[w]
+    )
+    assert misread == round((1 - blind["heldout_phrasing"]) * len(seeds)) > 0
+    env.close()
+
+
 def test_cli_reports_a_checkpoint_on_held_out_scenes(tmp_path, capsys):
     import json
 
@@ -89,5 +110,8 @@ def test_seeds_pool_into_means_each_run_and_the_interval_of_all_episodes():
     tables = [{"red": {"red": 3, "blue": 1}}, {"red": {"blue": 2}, "green": {"none": 1}}]
     both = pool_training_seeds([{**_report(0.5, 0.5), "engaged_first": t} for t in tables])
     assert both["engaged_first"] == {"green": {"none": 1}, "red": {"blue": 3, "red": 3}}
+    heard = [{"tap it": {"can": 2}}, {"tap it": {"push": 1, "can": 1}}]
+    both = pool_training_seeds([{**_report(0.5, 0.5), "heldout_executed": t} for t in heard])
+    assert both["heldout_executed"] == {"tap it": {"can": 3, "push": 1}}
     with pytest.raises(ValueError, match=r"different scene counts: \[50, 20\]"):
         pool_training_seeds([_report(0.5, 0.5), _report(0.5, 0.5, episodes=20)])

@@ -8,7 +8,9 @@ policy then does is recorded, not scored). Where every alternative names an obje
 long suites), `chose_named` splits listening from doing: the share of recorded-instruction episodes
 whose first object engaged (a palm touched it, or it moved) is the named one, succeeded or not, and
 `engaged_first` the same episodes as a confusion table (named -> first engaged -> episodes), which
-says which names a policy tells apart. The policy is fed as `lerobot-eval` feeds it
+says which names a policy tells apart. `heldout_executed` does the same for the unseen wordings
+(held-out instruction -> what was carried out, or "nothing" -> episodes): which wording is misread,
+and as what. The policy is fed as `lerobot-eval` feeds it
 (evaluation/policy_actor.py); the episode loop is sim/rollout.py's.
 """
 
@@ -71,6 +73,7 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     envs = {p: NeonG1Env(task=task, image_size=image_size, phrasing=p) for p in ("train", "heldout")}
     env = envs["train"]
     rec = {"success": [], "heldout_phrasing": [], "swap_success": [], "followed": [], "nonsense": []}
+    heard: list[tuple[str, str]] = []  # (held-out instruction, what was carried out)
     env.reset(seed=seeds[0])
     if names_objects(env.task_obj):
         rec["engaged_first"] = []
@@ -80,7 +83,9 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
         if "engaged_first" in rec:
             engaged = slot_label(object_of(env.task_obj, first.body)) or "none"
             rec["engaged_first"].append((slot_label(env.task_obj.slots()), engaged))
-        rec["heldout_phrasing"].append(run_episode(envs["heldout"], actor, seed).success)
+        held = run_episode(envs["heldout"], actor, seed)
+        rec["heldout_phrasing"].append(held.success)
+        heard.append((envs["heldout"].task_description, held.info.get("executed") or "nothing"))
         env.reset(seed=seed)
         named = env.task_obj.slots()
         other = _swap(env.task_obj.alternatives(), named)
@@ -100,6 +105,7 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
         pairs = rec["engaged_first"]
         out["chose_named"] = sum(named == engaged for named, engaged in pairs) / n
         out["engaged_first"] = confusion((named, engaged, 1) for named, engaged in pairs)
+    out["heldout_executed"] = confusion((wording, did, 1) for wording, did in heard)
     out["follow_rate"] = out.pop("followed")
     out["nonsense"] = {k: rec["nonsense"].count(k) / n for k in ("nothing", "the scene's own", "another")}
     out["episodes"] = n
@@ -128,11 +134,10 @@ def pool_training_seeds(reports: list[dict]) -> dict:
     out = {k: sum(r[k] for r in reports) / seeds for k in rates}
     out["nonsense"] = {k: sum(r["nonsense"][k] for r in reports) / seeds for k in reports[0]["nonsense"]}
     out["success_per_seed"] = [r["success"] for r in reports]
-    if all("engaged_first" in r for r in reports):  # episodes add up over seeds
-        tables = (r["engaged_first"] for r in reports)
-        out["engaged_first"] = confusion(
-            (n, e, k) for t in tables for n, row in t.items() for e, k in row.items()
-        )
+    for table in ("engaged_first", "heldout_executed"):  # episodes add up over seeds
+        if all(table in r for r in reports):
+            rows = (row for r in reports for row in r[table].items())
+            out[table] = confusion((key, e, k) for key, row in rows for e, k in row.items())
     wins = round(sum(r["success"] * n for r in reports))
     out["success_ci95"] = [round(x, 3) for x in wilson(wins, n * seeds)]
     out["episodes"], out["seeds"] = n, seeds
