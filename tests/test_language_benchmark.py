@@ -34,7 +34,7 @@ def test_language_quick_covers_each_family_with_its_baselines(tmp_path):
         assert row["expert"] == 1.0 and row["chance"] == 0.25
     assert set(report["train_minutes_per_suite"]) == {f"g1_object/{f}" for f in FAMILIES}
     assert "| nonsense: nothing / own / another |" in proc.stdout
-    assert "touch_object: held-out wording -> carried out (episodes): " in proc.stdout
+    assert "touch_object/tiny:torchvision: held-out wording -> carried out (episodes): " in proc.stdout
 
 
 def test_a_kept_recording_is_reused_only_with_the_sim_code_it_was_made_with(tmp_path, monkeypatch):
