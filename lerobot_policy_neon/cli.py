@@ -133,6 +133,12 @@ def build_parser() -> argparse.ArgumentParser:
     lang.add_argument("--episodes", type=int, default=50, help="held-out scenes")
     lang.add_argument("--seed", type=int, default=5000, help="the first scene's seed")
     lang.add_argument("--image-size", type=int, default=128)
+    lang.add_argument(
+        "--wording",
+        action="append",
+        help="instead of the report: this text as the instruction in every scene, and what was carried out "
+        "(repeatable)",
+    )
     srv = sub.add_parser("serve", help="serve a checkpoint over HTTP (GET /health, POST /predict, ...)")
     srv.add_argument("--policy.path", dest="policy_path", required=True)
     srv.add_argument("--host", default="127.0.0.1", help="bind address (non-loopback needs --token)")
@@ -229,12 +235,15 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(instruction_follow(args.policy_path, args.repo_id, args.root, args.horizon)))
         return 0
     if args.command == "eval" and args.eval_command == "language":
-        from .evaluation.language_eval import language_report
+        from .evaluation.language_eval import language_report, wording_report
         from .evaluation.policy_actor import PolicyActor
 
         seeds = list(range(args.seed, args.seed + args.episodes))
         actor = PolicyActor(args.policy_path)
-        print(json.dumps(language_report(actor, args.task, seeds, args.image_size)))
+        if args.wording:
+            print(json.dumps(wording_report(actor, args.task, seeds, args.wording, args.image_size)))
+        else:
+            print(json.dumps(language_report(actor, args.task, seeds, args.image_size)))
         return 0
     if args.command == "eval":
         from .evaluation.open_loop import open_loop_eval

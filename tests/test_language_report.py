@@ -4,9 +4,14 @@ engaged first, and it is defined only where every alternative names an object.""
 import pytest
 import torch
 
-from lerobot_policy_neon.evaluation.language_eval import language_report, names_objects, pool_training_seeds
+from lerobot_policy_neon.evaluation.language_eval import (
+    language_report,
+    names_objects,
+    pool_training_seeds,
+    wording_report,
+)
 from lerobot_policy_neon.sim.baselines import LanguageBlindExpert
-from lerobot_policy_neon.sim.env import NeonG1Env
+from lerobot_policy_neon.sim.env import NeonG1Env, slot_label
 from lerobot_policy_neon.sim.expert import ExpertActor
 
 torch.set_num_threads(1)
@@ -62,6 +67,36 @@ def test_held_out_wordings_are_tabled_by_what_was_carried_out():
     env.close()
 
 
+class HeardExpert(ExpertActor):
+    """The scripted expert (it carries out the scene's own goal, whatever the words), noting the
+    instruction each episode showed it."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.heard = []
+
+    def reset(self, env) -> None:
+        super().reset(env)
+        self.heard.append(env.task_description)
+
+
+def test_a_probed_wording_replaces_the_instruction_and_is_tabled_by_what_was_carried_out():
+    env = NeonG1Env(task="table_goal", image_size=64)
+    seeds = list(range(5000, 5004))
+    own = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        own.append(slot_label(env.task_obj.slots()))
+    actor = HeardExpert(env)
+    words = ["press down on the cylinder", "tap the can"]
+    report = wording_report(actor, "table_goal", seeds, words, 64, progress=False)
+    assert actor.heard == [w for w in words for _ in seeds]  # every scene heard the probed words
+    expected = {goal: own.count(goal) for goal in own}
+    assert len(expected) > 1  # the seeds' own goals differ, so the table can tell them apart
+    assert report == {"wordings": {w: dict(sorted(expected.items())) for w in words}, "episodes": len(seeds)}
+    env.close()
+
+
 def test_cli_reports_a_checkpoint_on_held_out_scenes(tmp_path, capsys):
     import json
 
@@ -76,6 +111,10 @@ def test_cli_reports_a_checkpoint_on_held_out_scenes(tmp_path, capsys):
     assert report["episodes"] == 1
     assert report["chose_named"] in (0.0, 1.0) and report["follow_rate"] in (0.0, 1.0)
     assert sum(report["nonsense"].values()) == 1.0
+    assert neon([*args, "--image-size", "64", "--wording", "touch the blue block"]) == 0
+    probed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert list(probed["wordings"]) == ["touch the blue block"] and probed["episodes"] == 1
+    assert sum(probed["wordings"]["touch the blue block"].values()) == 1
 
 
 def test_cli_names_a_bad_path_or_a_task_without_alternatives(capsys):

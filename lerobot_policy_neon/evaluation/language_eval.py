@@ -112,6 +112,25 @@ def language_report(actor, task: str, seeds: list[int], image_size: int = 128, p
     return out
 
 
+def wording_report(
+    actor, task: str, seeds: list[int], wordings: list[str], image_size: int = 128, progress: bool = True
+) -> dict:
+    """Each wording in place of the instruction, in every scene: what was carried out (a goal, or
+    "nothing") -> episodes. Changing one word of an unseen wording at a time says which word a
+    policy reads (e.g. does "cylinder" alone turn it to the can, or only "yellow")."""
+    from ..sim.env import NeonG1Env
+    from ..sim.rollout import run_episode
+
+    env = NeonG1Env(task=task, image_size=image_size)
+    rows = []
+    for wording in wordings:
+        for seed in tqdm(seeds, desc=f"wording {wording!r}", disable=not progress, unit="scene"):
+            done = run_episode(env, actor, seed, options={"instruction": wording})
+            rows.append((wording, done.info.get("executed") or "nothing", 1))
+    env.close()
+    return {"wordings": confusion(rows), "episodes": len(seeds)}
+
+
 def confusion(counted: Iterable[tuple[str, str, int]]) -> dict[str, dict[str, int]]:
     """(named, engaged, episodes) rows -> {named: {engaged: episodes}}, summed and sorted."""
     counts: dict[str, dict[str, int]] = {}
