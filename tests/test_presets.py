@@ -35,6 +35,7 @@ PROMISED = {
     "large_cosmos",
     "large_wholebody",
     "cpu_demo",
+    "cpu_narrow",
     "g1_omnimodal",
 }
 
