@@ -6,7 +6,7 @@ with and without streaming encoding.
 Presets: the CPU preset (configs/cpu_demo.json's backbone: frozen MobileNetV2 cut at stride 16 +
 MiniLM, needs their weights in TORCH_HOME / HF_HUB_CACHE), the tiny Qwen2.5-VL twin, the stride-32
 MobileNetV2 the preset used before (4x fewer image tokens), and the CPU preset with a narrow head
-(hidden_dim 256 instead of 512: a quarter of the decoder's FLOPs and weight bytes). Medians over
+(configs/cpu_narrow.json: hidden_dim 256 instead of 512, a quarter of the decoder's FLOPs and weight bytes). Medians over
 runs, batch 1 and 8, one camera x 4 frames.
 "full window": the old path, every call encodes the whole 4-frame window (a window batch, the frame
 memo emptied before each call); "streamed": a live call with one new frame, the window's other three
@@ -46,7 +46,7 @@ from lerobot_policy_neon.modeling_neon import NeonPolicy
 CAM = "observation.images.ego_view"
 PRESET = Path(__file__).resolve().parents[1] / "configs" / "cpu_demo.json"
 STRIDE32 = "torchvision:mobilenet_v2"
-NARROW = 256  # the narrow head's hidden_dim (the preset's is NeonConfig's 512)
+NARROW_PRESET = PRESET.with_name("cpu_narrow.json")  # the preset with a narrow head
 
 
 def median_ms(fn, runs: int) -> float:
@@ -254,16 +254,17 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     preset = json.loads(PRESET.read_text())["policy"]["backbone"]
+    narrow = json.loads(NARROW_PRESET.read_text())["policy"]["hidden_dim"]
     rows = [
         bench(f"cpu preset ({preset} + MiniLM)", preset, args.image_size, args.runs, args.compile),
         bench("tiny Qwen2.5-VL twin", "tiny:qwen2_5_vl", args.image_size, args.runs),
         bench("stride-32 MobileNetV2 + MiniLM (the preset before)", STRIDE32, args.image_size, args.runs),
         bench(
-            f"cpu preset, narrow head (hidden_dim={NARROW})",
+            f"cpu preset, narrow head (hidden_dim={narrow}, {NARROW_PRESET.name})",
             preset,
             args.image_size,
             args.runs,
-            hidden_dim=NARROW,
+            hidden_dim=narrow,
         ),
     ]
     cols = [
@@ -284,7 +285,7 @@ def main() -> None:
     print(" | ".join(cols))
     for r in rows:
         print(" | ".join(str(r.get(c, "-")) for c in cols))
-    cpu, tiny, stride32, narrow = rows
+    cpu, tiny, stride32, narrow_head = rows
     flow = flow_decoder(preset, args.image_size, args.runs)
     print(
         f"flow decoder b1 (CPU preset's memory): {flow['flow_decoder_ms_b1']} ms with the context's keys and "
@@ -319,10 +320,10 @@ def main() -> None:
                 "golf_decoder_gflop": cpu["decoder_gflop"],
                 **({"golf_decoder_compiled_ms_p50": cpu["decoder_compiled_ms_b1"]} if args.compile else {}),
                 **{k.replace("_ms_b1", "_ms_p50"): v for k, v in flow.items()},
-                "narrow_golf_decoder_ms_p50": narrow["decoder_ms_b1"],
-                "narrow_golf_decoder_streamed_ms_p50": narrow["streamed_decoder_ms_b1"],
-                "narrow_golf_decoder_gflop": narrow["decoder_gflop"],
-                "narrow_chunk_ms_p50": narrow["streamed_chunk_ms_b1"],
+                "narrow_golf_decoder_ms_p50": narrow_head["decoder_ms_b1"],
+                "narrow_golf_decoder_streamed_ms_p50": narrow_head["streamed_decoder_ms_b1"],
+                "narrow_golf_decoder_gflop": narrow_head["decoder_gflop"],
+                "narrow_chunk_ms_p50": narrow_head["streamed_chunk_ms_b1"],
                 "stride32_decoder_ms_p50_b1": stride32["decoder_ms_b1"],
                 "stride32_chunk_ms_p50": stride32["streamed_chunk_ms_b1"],
                 "tiny_qwen_predict_chunk_ms_p50_b1": tiny["predict_chunk_ms_b1"],
