@@ -89,11 +89,11 @@ def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float
 
     image = 64 if args.quick else args.policy["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
-    run = run_suffix(args, seed)  # one checkpoint per preset and seed
+    run = run_suffix(args, seed)  # one checkpoint per report: fusion, steps, preset and seed
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
         args.out / f"cache_{tag}",
-        args.out / f"train_{tag}{run}",
+        args.out / f"train_{tag}_{args.fusion}_steps{args.steps}{run}",
     )
     repo = f"neon/{suite}"
     stamp = recording_stamp(args.episodes)
