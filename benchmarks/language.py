@@ -75,10 +75,13 @@ def _policy_args(backbone: str, quick: bool, fusion: str, preset: Path) -> list[
     ]
 
 
-def run_suffix(args, seed: int) -> str:
-    """What sets a run apart from the default preset and seed, in its report's and checkpoint's names."""
-    return ("" if args.preset == PRESET else f"_{args.preset.stem}") + (
-        "" if seed == TRAIN_SEED else f"_seed{seed}"
+def run_name(suite: str, backbone: str, args, seed: int) -> str:
+    """One run's name, shared by its report and its checkpoint: suite, backbone, fusion, steps, and
+    the preset and seed where they are not the defaults."""
+    return (
+        f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
+        + ("" if args.preset == PRESET else f"_{args.preset.stem}")
+        + ("" if seed == TRAIN_SEED else f"_seed{seed}")
     )
 
 
@@ -89,11 +92,10 @@ def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float
 
     image = 64 if args.quick else args.policy["image_size"]
     tag = f"{suite}_{backbone.replace(':', '_')}"
-    run = run_suffix(args, seed)  # one checkpoint per report: fusion, steps, preset and seed
     data, cache, train = (
         args.out / f"data_{suite}_{image}",
         args.out / f"cache_{tag}",
-        args.out / f"train_{tag}_{args.fusion}_steps{args.steps}{run}",
+        args.out / f"train_{run_name(suite, backbone, args, seed)}",
     )
     repo = f"neon/{suite}"
     stamp = recording_stamp(args.episodes)
@@ -205,9 +207,9 @@ def main() -> int:
         for suite in args.suites:
             per_seed = []
             for seed in args.train_seeds:
-                tag = f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
-                tag += run_suffix(args, seed)
-                done = args.out / f"report_{tag}.json"  # a rerun with other settings trains anew
+                done = (
+                    args.out / f"report_{run_name(suite, backbone, args, seed)}.json"
+                )  # a rerun with other settings trains anew
                 if done.is_file():
                     report = json.loads(done.read_text())
                 else:
