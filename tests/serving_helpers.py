@@ -90,28 +90,47 @@ def request(encoding="png", binary=False, window=False, state=None) -> dict:
 
 
 @contextlib.contextmanager
-def neon_serve(*args: str):
+def neon_serve(*args: str, startup_s: float = 180):
     """The real `neon serve` CLI in a subprocess on a free loopback port; yields its URL once
-    /health answers."""
+    /health answers. Its output goes to a file, not a pipe (an unread pipe fills and blocks the
+    server); a server that exits or stays silent for `startup_s` fails the test with that output,
+    and one that ignores SIGTERM is killed, so no server outlives its test."""
+    import tempfile
+
     from lerobot_policy_neon.serving.background import free_port
 
     port = free_port()
     exe = Path(sys.executable).with_name("neon")
-    proc = subprocess.Popen(
-        [str(exe), "serve", *args, f"--port={port}"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
     url = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(120):
-            try:
-                if httpx.get(f"{url}/health").status_code == 200:
-                    break
-            except httpx.HTTPError:
+    with tempfile.TemporaryFile("w+") as log:
+        proc = subprocess.Popen(
+            [str(exe), "serve", *args, f"--port={port}"], stdout=log, stderr=subprocess.STDOUT
+        )
+
+        def output() -> str:
+            log.seek(0)
+            return log.read()[-4000:]
+
+        try:
+            deadline = time.monotonic() + startup_s
+            while not _answers(f"{url}/health"):
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    state = f"exited with {proc.returncode}" if proc.poll() is not None else "not up"
+                    raise AssertionError(f"neon serve {state} after {startup_s:.0f} s:\n{output()}")
                 time.sleep(0.5)
-        yield url
-    finally:
-        proc.terminate()
-        proc.wait(10)
+            yield url
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(15)
+                raise AssertionError(f"neon serve ignored SIGTERM for 15 s:\n{output()}") from None
+
+
+def _answers(url: str) -> bool:
+    try:
+        return httpx.get(url, timeout=5).status_code == 200
+    except httpx.HTTPError:
+        return False

@@ -267,6 +267,7 @@ def test_filter_cli(generated, tmp_path):
 # ---------------------------------------------------------------- inverse dynamics model
 
 
+@pytest.mark.slow
 def test_idm_labels_beat_the_constant_baseline_and_label_videos(generated, tmp_path):
     from conftest import have_pretrained_cpu_weights
 

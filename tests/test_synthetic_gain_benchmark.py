@@ -9,11 +9,13 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
 from helpers import run_process
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
     cmd = [sys.executable, str(ROOT / "benchmarks" / "synthetic_gain.py"), "--quick", "--train-all"]
     cmd += ["--work", str(tmp_path)]
