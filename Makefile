@@ -14,8 +14,6 @@ export HF_HUB_OFFLINE ?= 1
 endif
 export MUJOCO_GL ?= egl
 PYTEST_ARGS ?=
-# Two pytest workers (pytest-xdist), each given whole test files: 24 min instead of 28 here on 2 cores.
-TEST_WORKERS ?= 2
 
 .PHONY: install demo test lint clean
 
@@ -32,7 +30,7 @@ demo: install
 	$(VENV)/bin/neon demo
 
 test: install
-	$(PY) -m pytest -q --durations=25 -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
+	$(PY) -m pytest -q --durations=25 $(PYTEST_ARGS)
 
 lint: install
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .

@@ -85,9 +85,3 @@ def sim_reach_small(tmp_path_factory) -> Path:
     record_expert(root, "reach", 3, image_size=64, seed=0, progress=False)
     return root
 
-
-def pytest_collection_modifyitems(items):
-    """Files with slow end-to-end tests run first (each file's own order kept): `make test` deals
-    whole files to its workers, and a long file dealt last would leave one worker running alone."""
-    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
-    items.sort(key=lambda item: item.path not in slow_files)
