@@ -84,4 +84,3 @@ def sim_reach_small(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("sim") / "sim_reach_small"
     record_expert(root, "reach", 3, image_size=64, seed=0, progress=False)
     return root
-
