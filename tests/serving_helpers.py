@@ -102,21 +102,24 @@ def neon_serve(*args: str, startup_s: float = 180):
     port = free_port()
     exe = Path(sys.executable).with_name("neon")
     url = f"http://127.0.0.1:{port}"
-    with tempfile.TemporaryFile("w+") as log:
+    with tempfile.TemporaryFile() as log:
         proc = subprocess.Popen(
             [str(exe), "serve", *args, f"--port={port}"], stdout=log, stderr=subprocess.STDOUT
         )
 
         def output() -> str:
             log.seek(0)
-            return log.read()[-4000:]
+            return log.read().decode(errors="replace")[-4000:]
 
         try:
             deadline = time.monotonic() + startup_s
             while not _answers(f"{url}/health"):
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    state = f"exited with {proc.returncode}" if proc.poll() is not None else "not up"
-                    raise AssertionError(f"neon serve {state} after {startup_s:.0f} s:\n{output()}")
+                if proc.poll() is not None:
+                    raise AssertionError(f"neon serve exited with {proc.returncode}:\n{output()}")
+                if time.monotonic() > deadline:
+                    raise AssertionError(
+                        f"neon serve did not answer /health in {startup_s:.0f} s:\n{output()}"
+                    )
                 time.sleep(0.5)
             yield url
         finally:
