@@ -72,7 +72,7 @@ class NeonPolicy(PreTrainedPolicy):
         self.model.frame_memo.clear()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict]:
-        memory, mask, cond = self.decoder_inputs(batch)
+        (memory, mask, cond), rephrase = self._inputs_and_rephrase(batch)
         if ACTION not in batch:
             raise KeyError(f"batch has no {ACTION!r}: training needs the action chunk")
         targets = (batch[ACTION], batch.get("action_is_pad"), batch.get("action_mask"))
@@ -80,14 +80,15 @@ class NeonPolicy(PreTrainedPolicy):
         per_sample = self.model.head.loss(memory, mask, cond, *targets)
         info = {"mse": per_sample.detach().mean().item()}
         if self.training and self.config.language_contrast > 0:
-            hinge = self._instruction_contrast(batch, per_sample, targets)
+            hinge = self._instruction_contrast(batch, per_sample, targets, rephrase)
             info["contrast"] = hinge.detach().mean().item()
             per_sample = per_sample + self.config.language_contrast * hinge
         loss = per_sample.mean() if reduction == "mean" else per_sample
         return loss, info
 
-    def _instruction_contrast(self, batch: dict, right: Tensor, targets: tuple) -> Tensor:
-        """The margin loss of model/contrast.py: the same samples decoded with wrong instructions."""
+    def _instruction_contrast(self, batch: dict, right: Tensor, targets: tuple, rephrase) -> Tensor:
+        """The margin loss of model/contrast.py: the same samples decoded with wrong instructions
+        (`rephrase`: the head's inputs for other instructions on the same frames)."""
         _, text = self._state_and_text(batch)
         k, margin = self.config.language_contrast_negatives, self.config.language_contrast_margin
         if k is None:
@@ -100,7 +101,7 @@ class NeonPolicy(PreTrainedPolicy):
             )
         hinges = []
         for wrong_text in rounds:
-            memory, mask, cond = self.decoder_inputs({**batch, TASK: wrong_text})
+            memory, mask, cond = rephrase(wrong_text)
             wrong = self.model.head.loss(memory, mask, cond, *targets)
             hinges.append(contrast_hinge(right, wrong, differs, margin))
         # the mean over a sample's wrong meanings (one round: the hinge itself)
@@ -171,24 +172,56 @@ class NeonPolicy(PreTrainedPolicy):
         """What the head decodes from: memory tokens (B, N, d), their mask, and the conditioning
         (B, d). From the feature cache when the batch has no camera frames, else through the
         backbone; in training, instructions may be swapped for another phrasing (`_paraphrase`)."""
-        if self.cache is not None and not any(k in batch for k in self.config.cameras):
+        if self._from_cache_rows(batch) and self.model.separates_text:
+            return self._cnn_inputs(batch)[0]
+        if self._from_cache_rows(batch):
             return self._from_cache(batch)
         frames, state, text = self._inputs(batch, live=live)
         return self._from_frames(frames, state, self._paraphrase(text), batch)
 
-    def _from_cache(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
-        state, text = self._state_and_text(batch)
+    def _inputs_and_rephrase(self, batch: dict[str, Tensor]):
+        """Training: `decoder_inputs`, and a function giving them for other instructions on the same
+        frames (the contrast's wrong ones). The CNN family's words enter after its image tokens, so
+        those are read (or encoded) and projected once for all instructions."""
+        if self.model.separates_text:
+            return self._cnn_inputs(batch)
+        return self.decoder_inputs(batch), lambda text: self.decoder_inputs({**batch, TASK: text})
+
+    def _from_cache_rows(self, batch: dict[str, Tensor]) -> bool:
+        if self.cache is None or any(k in batch for k in self.config.cameras):
+            return False
         if "index" not in batch:
             raise KeyError(
                 "training from a feature cache needs the batch's dataset frame 'index' (LeRobot "
                 "datasets provide it) or the camera frames themselves"
             )
-        text = self._paraphrase(text)
-        views = self.cache.random_views(len(text)) if self.training else None
-        deltas = self.config.observation_delta_indices
-        lookup = self.cache.lookup_split if self.model.separates_text else self.cache.lookup
-        parts = lookup(batch["index"], text, deltas, views)
+        return True
+
+    def _from_cache(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor]:
+        state, text = self._state_and_text(batch)
+        parts = self.cache.lookup(
+            batch["index"], self._paraphrase(text), self.config.observation_delta_indices
+        )
         return self.model.from_backbone_parts(parts, state, self._audio(batch), batch)
+
+    def _cnn_inputs(self, batch: dict[str, Tensor]):
+        """The CNN family's head inputs from dataset windows (cached rows or frames), and the
+        function that decodes the same projected image tokens with other instructions."""
+        state, text = self._state_and_text(batch)
+        if self._from_cache_rows(batch):
+            views = self.cache.random_views(len(text)) if self.training else None
+            feats = self.cache.window_features(batch["index"], self.config.observation_delta_indices, views)
+            words = self.cache.text_states
+        else:
+            self.model._ensure_backbone()
+            feats = self.model.backbone.window_features(self._inputs(batch, live=False)[0])
+            words = self.model._text_states
+        img, audio = self.model.window_tokens(feats), self._audio(batch)
+
+        def with_words(instructions: list[str]) -> tuple[Tensor, Tensor, Tensor]:
+            return self.model.with_words(img, *words(self._paraphrase(instructions)), state, audio, batch)
+
+        return with_words(text), with_words
 
     def _from_frames(self, frames, state, text, batch) -> tuple[Tensor, Tensor, Tensor]:
         audio = self._audio(batch)

@@ -36,6 +36,39 @@ def test_backbone_keeps_words_apart_from_the_image_and_one_token_when_pooled():
     assert txt1.shape[1] == 1
 
 
+def test_block_projection_equals_the_full_projection_and_rephrasing_equals_decoding_afresh():
+    """Training projects the CNN family's image tokens once, skipping the zero columns of the
+    shared layout, and decodes them with each instruction; both must equal the plain computation."""
+    torch.manual_seed(0)
+    policy = NeonPolicy(tiny_config(language_fusion="query+film")).eval()
+    model = policy.model
+    for p in model.fusion.parameters():  # as if trained: the words scale, shift and condition
+        p.data.normal_(0, 0.2)
+    frames = torch.rand(2, 3, 1, 3, 64, 64)
+    words = ["touch the red block", "tap the blue can now"]
+    img, img_mask, txt, txt_mask = model.backbone.split(frames, words)
+    full = model._fused(model.token_proj(img), img_mask, model.token_proj(txt), txt_mask)
+    blocks = model.with_words(
+        model.window_tokens(model.backbone.window_features(frames)),
+        *model.backbone.embed_text(words),
+        torch.zeros(2, 17),
+        None,
+        {},
+    )
+    torch.testing.assert_close(blocks[0], full[0])
+    torch.testing.assert_close(blocks[1], full[1])
+
+    policy.train()  # in evaluation the CNN family streams its frames (tests/test_streamed_keys.py)
+    batch = {CAM: frames[:, :, 0], "observation.state": torch.randn(2, 17), "task": words}
+    (memory, _, cond), rephrase = policy._inputs_and_rephrase(batch)
+    other = ["push the green block", "touch the red block"]
+    again, afresh = rephrase(other), policy.decoder_inputs({**batch, "task": other})
+    for a, b in zip(again, afresh, strict=True):
+        torch.testing.assert_close(a, b)
+    assert (again[2] - cond).abs().max() > 0  # the words do reach the conditioning
+    torch.testing.assert_close(rephrase(words)[0], memory)
+
+
 def test_fusion_starts_as_identity_learns_from_the_words_and_ignores_padding():
     torch.manual_seed(0)
     fusion = LanguageFusion("query+film+xattn", 16, 4)

@@ -468,12 +468,19 @@ class FeatureCache:
         """Per-frame caches: image tokens, mask, instruction tokens, mask (as `encode_split`)."""
         from ..model.backbones.torchvision_cnn import TorchvisionBackbone
 
+        states, mask = self.text_states(tasks)
+        return TorchvisionBackbone.assemble(self.window_features(index, deltas, views), states.float(), mask)
+
+    @_read_outside_autocast
+    def window_features(
+        self, index: torch.Tensor, deltas: list[int], views: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Per-frame caches: the stored features (B, T, V, n, C_img) of the windows ending at dataset
+        frames `index` (B,), each frame clamped to its episode; `views` as in `lookup`."""
         index = index.reshape(-1).long().cpu()
         win = _window_indices(index, deltas, _episode_bounds(index, self.layout.episodes))  # (B, T)
         rows = torch.cat(self._rows(win.reshape(-1), "features"))  # (B*T, [views,] V, n, C)
         if self.layout.views > 1:
             pick = torch.zeros(len(index), dtype=torch.long) if views is None else views.long()
             rows = rows[torch.arange(rows.shape[0]), pick.repeat_interleave(win.shape[1])]
-        feats = rows.reshape(*win.shape, *rows.shape[1:]).float()
-        states, mask = self.text_states(tasks)
-        return TorchvisionBackbone.assemble(feats, states.float(), mask)
+        return rows.reshape(*win.shape, *rows.shape[1:]).float()

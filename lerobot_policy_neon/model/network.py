@@ -16,6 +16,7 @@ from torch import Tensor, nn
 from ..configuration_neon import NeonConfig
 from .audio_encoder import WhisperAudioEncoder
 from .backbones import build_backbone, detect_family, has_pretrained_source
+from .backbones.cnn_layout import frame_columns, project_window, project_words
 from .flow import FlowHead
 from .frame_memo import FrameFeatureMemo, frame_key
 from .fusion import LanguageFusion
@@ -107,11 +108,30 @@ class NeonNetwork(nn.Module):
         return cached
 
     def from_backbone_parts(
-        self, parts: tuple[Tensor, ...], state: Tensor, audio: Tensor | None, batch: dict
+        self, parts: tuple[Tensor, Tensor], state: Tensor, audio: Tensor | None, batch: dict
     ) -> tuple[Tensor, Tensor, Tensor]:
-        """Backbone (or cached) tokens -> the head's memory, mask and conditioning."""
-        memory, mask, words = self.fuse(*(p.to(self.device) for p in parts))
-        return self._with_the_rest(memory, mask, words, state, audio, batch)
+        """Video language models: backbone (or cached) tokens and mask, words and pixels already
+        fused -> the head's memory, mask and conditioning."""
+        tokens, mask = parts
+        memory = self.token_proj(tokens.to(self.device).float())
+        return self._with_the_rest(memory, mask.to(self.device), None, state, audio, batch)
+
+    def window_tokens(self, feats: Tensor) -> Tensor:
+        """CNN family: per-frame features of a window (B, T, V, n, C_img), cached or just encoded ->
+        its projected image tokens (B, T*V*n, d)."""
+        feats = feats.to(self.device).float()
+        return project_window(frame_columns(feats, self.token_proj[0]), self.token_proj, feats.shape[-1])
+
+    def with_words(
+        self, img: Tensor, states: Tensor, txt_mask: Tensor, state: Tensor, audio: Tensor | None, batch: dict
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """CNN family: projected image tokens + instruction states (B, L, C_text) and their mask ->
+        the head's memory, mask and conditioning. The words enter only here, so one `window_tokens`
+        serves several instructions (the contrast's wrong ones)."""
+        txt = project_words(states.to(self.device).float(), self.token_proj)
+        img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
+        fused = self._fused(img, img_mask, txt, txt_mask.to(self.device))
+        return self._with_the_rest(*fused, state, audio, batch)
 
     def _with_the_rest(
         self,
@@ -135,9 +155,9 @@ class NeonNetwork(nn.Module):
         if self.streams_frames and not self.training:
             return self._streamed(frames, text, state, audio, batch)
         if self.separates_text:
-            parts = self.backbone.split(frames, text)
-        else:
-            parts = self.backbone(frames, text, audio if self.native_audio else None)
+            img = self.window_tokens(self.backbone.window_features(frames))
+            return self.with_words(img, *self._text_states(text), state, audio, batch)
+        parts = self.backbone(frames, text, audio if self.native_audio else None)
         return self.from_backbone_parts(parts, state, audio, batch)
 
     def sample(self, memory: Tensor, mask: Tensor, cond: Tensor, **kwargs) -> Tensor:
@@ -214,15 +234,6 @@ class NeonNetwork(nn.Module):
         params = [*self.backbone.parameters(), *self.token_proj.parameters()]
         params += [*self.fusion.parameters(), *self.head.parameters()] if self.keys_ahead else []
         return sum(p._version for p in params if not p.is_inference())
-
-    def fuse(self, *parts: Tensor) -> tuple[Tensor, Tensor, Tensor | None]:
-        """Backbone output -> decoder memory, mask and the words' addition to the conditioning:
-        (tokens, mask) projected; or (image tokens, mask, word tokens, mask) projected, fused
-        (model/fusion.py), then side by side."""
-        if len(parts) == 2:
-            return self.token_proj(parts[0].float()), parts[1], None
-        img, img_mask, txt, txt_mask = parts
-        return self._fused(self.token_proj(img.float()), img_mask, self.token_proj(txt.float()), txt_mask)
 
     def _fused(
         self, img: Tensor, img_mask: Tensor, txt: Tensor, txt_mask: Tensor

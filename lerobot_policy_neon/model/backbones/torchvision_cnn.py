@@ -11,13 +11,20 @@ image tokens on the words (model/fusion.py) after the frozen backbone, which kee
 
 from __future__ import annotations
 
-import math
-
 import torch
 import torchvision
 from torch import Tensor, nn
 
 from .base import Backbone
+from .cnn_layout import (
+    POS_DIM,
+    frame_columns,
+    position_bias,
+    position_code,
+    project_window,
+    project_words,
+    text_hidden,
+)
 from .sentence_encoder import SentenceEncoder
 
 # arch -> (constructor, ImageNet weights enum name, channels, trunk extractor)
@@ -30,13 +37,6 @@ ARCHS = {
     # (16 px per token) instead of 4x4, finer places from fewer channels per token.
     "mobilenet_v2_s16": ("mobilenet_v2", "IMAGENET1K_V1", 96, lambda m: m.features[:14]),
 }
-POS_DIM = 32  # 4 axes (frame, camera, row, column) x 8 sinusoid channels
-
-
-def _sinusoid(idx: Tensor, dim: int) -> Tensor:
-    freqs = torch.exp(torch.arange(dim // 2, dtype=torch.float32) * (-math.log(100.0) / (dim // 2)))
-    ang = idx.float()[:, None] * freqs[None]
-    return torch.cat([ang.sin(), ang.cos()], dim=-1)
 
 
 class TorchvisionBackbone(Backbone):
@@ -125,32 +125,31 @@ class TorchvisionBackbone(Backbone):
     def project_frames(self, frame_feats: Tensor, linear: nn.Linear) -> Tensor:
         """Per-frame features (..., n, C_img) times the image columns of `linear`'s weight: the part of
         `linear` over `assemble`'s image tokens that depends on the frame alone (kept per frame)."""
-        return frame_feats @ linear.weight[:, : self.c_img].T
+        return frame_columns(frame_feats, linear)
 
     def position_bias(self, t: int, v: int, n: int, linear: nn.Linear) -> Tensor:
-        """The part of `linear` over `assemble`'s image tokens that does not depend on the frame: the
-        position columns times each token's code, plus the bias; (t*v*n, d) for a t-frame, v-camera
-        window of n tokens per frame."""
-        side = round(n**0.5)
-        pos = position_code(t, v, side, n // side, linear.weight.device).to(linear.weight.dtype)
-        return pos @ linear.weight[:, self.c_img : self.c_img + POS_DIM].T + linear.bias
+        return position_bias(t, v, n, linear, self.c_img)
 
     def project_text(self, text_states: Tensor, token_proj: nn.Sequential) -> Tensor:
-        """`token_proj` over the instruction tokens (B, L, C_text) in the shared layout."""
-        return token_proj(text_hidden(text_states.to(token_proj[0].weight.dtype), self.c_img))
+        return project_words(text_states, token_proj)
 
     def project_assembled(
         self, projected: Tensor, text_states: Tensor, text_mask: Tensor, token_proj: nn.Sequential
     ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """`token_proj` (Linear, RMSNorm) over `assemble`'s tokens, from per-frame `project_frames`
         outputs (B, T, V, n, d): only the position columns, the bias and the norm are applied to the
-        image tokens here; the instruction tokens are projected whole."""
-        linear, norm = token_proj
-        b, t, v, n, d = projected.shape
-        img = norm(projected.reshape(b, t * v * n, d) + self.position_bias(t, v, n, linear))
-        txt = self.project_text(text_states, token_proj)
+        image tokens here; the instruction tokens are projected from their own columns."""
+        img = project_window(projected, token_proj, self.c_img)
+        txt = project_words(text_states, token_proj)
         img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
         return img, img_mask, txt, text_mask.to(img.device)
+
+    def window_features(self, frames: Tensor) -> Tensor:
+        """(B, T, V, C, H, W) frames -> per-frame CNN features (B, T, V, n, C_img), without a graph."""
+        b, t = frames.shape[:2]
+        with torch.no_grad():
+            feats = self.encode_frames(frames.flatten(0, 1))
+        return feats.reshape(b, t, *feats.shape[1:])
 
     def encode_split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         b, t = frames.shape[:2]
@@ -160,17 +159,3 @@ class TorchvisionBackbone(Backbone):
     def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         img, img_mask, txt, txt_mask = self.encode_split(frames, text)
         return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
-
-
-def text_hidden(text_states: Tensor, c_img: int) -> Tensor:
-    """Instruction states (B, L, C_text) in the shared hidden layout (zeros over image and position)."""
-    return torch.cat([text_states.new_zeros(*text_states.shape[:2], c_img + POS_DIM), text_states], dim=-1)
-
-
-def position_code(t: int, v: int, h: int, w: int, device) -> Tensor:
-    """Fixed sinusoidal code of (frame, camera, row, column) per image token: (t*v*h*w, POS_DIM)."""
-    grid = torch.stack(
-        torch.meshgrid(torch.arange(t), torch.arange(v), torch.arange(h), torch.arange(w), indexing="ij"),
-        dim=-1,
-    ).reshape(-1, 4)
-    return torch.cat([_sinusoid(grid[:, i], POS_DIM // 4) for i in range(4)], dim=-1).to(device)
