@@ -57,6 +57,12 @@ class NeonConfig(PreTrainedConfig):
     # models fuse words and pixels themselves and ignore both.
     text_tokens: bool = True
     language_fusion: str = "query+film"
+    # With word-piece tokens: also give the decoder the instruction's sentence vector (the encoder's
+    # own sentence embedding, the normalised mean of its word-piece states) as one more token; and
+    # in training hide a sample's word pieces with probability `hide_words_prob`, leaving the
+    # sentence token alone, so the decoder also learns to act from the sentence's meaning.
+    sentence_token: bool = False
+    hide_words_prob: float = 0.0
     # Training: the probability that a sample's instruction is swapped for another phrasing of the
     # same meaning (data/phrasings.py); `paraphrases` is filled from the dataset at training time.
     paraphrase_prob: float = 0.5
@@ -211,6 +217,13 @@ class NeonConfig(PreTrainedConfig):
             raise ValueError(
                 f"NeonConfig.language_contrast_negatives={self.language_contrast_negatives} must be "
                 "None (the batch's next instruction) or >= 1 (wrong meanings per sample)"
+            )
+        if not 0.0 <= self.hide_words_prob < 1.0:
+            raise ValueError(f"NeonConfig.hide_words_prob={self.hide_words_prob} must be in [0, 1)")
+        if self.hide_words_prob > 0 and not (self.sentence_token and self.text_tokens):
+            raise ValueError(
+                f"NeonConfig.hide_words_prob={self.hide_words_prob} needs sentence_token=True and "
+                "text_tokens=True: the sentence token is what a sample with its words hidden still hears"
             )
         if not 0.0 <= self.paraphrase_prob <= 1.0:
             raise ValueError(f"NeonConfig.paraphrase_prob={self.paraphrase_prob} must be in [0, 1]")

@@ -208,15 +208,19 @@ class NeonPolicy(PreTrainedPolicy):
         """The CNN family's head inputs from dataset windows (cached rows or frames), and the
         function that decodes the same projected image tokens with other instructions."""
         state, text = self._state_and_text(batch)
-        if self._from_cache_rows(batch):
+        cached = self._from_cache_rows(batch)
+        if cached:
             views = self.cache.random_views(len(text)) if self.training else None
             feats = self.cache.window_features(batch["index"], self.config.observation_delta_indices, views)
-            words = self.cache.text_states
         else:
             self.model._ensure_backbone()
             feats = self.model.backbone.window_features(self._inputs(batch, live=False)[0])
-            words = self.model._text_states
         img, audio = self.model.window_tokens(feats), self._audio(batch)
+
+        def words(instructions: list[str]) -> tuple[Tensor, Tensor]:
+            if cached:
+                return self.model.instruction_states(*self.cache.text_states(instructions))
+            return self.model._text_states(instructions)
 
         def with_words(instructions: list[str]) -> tuple[Tensor, Tensor, Tensor]:
             return self.model.with_words(img, *words(self._paraphrase(instructions)), state, audio, batch)

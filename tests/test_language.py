@@ -69,6 +69,27 @@ def test_block_projection_equals_the_full_projection_and_rephrasing_equals_decod
     torch.testing.assert_close(rephrase(words)[0], memory)
 
 
+def test_sentence_token_is_the_encoders_sentence_embedding_and_training_can_hide_the_words():
+    torch.manual_seed(0)
+    policy = NeonPolicy(tiny_config(sentence_token=True, hide_words_prob=0.999))
+    model = policy.model
+    words = ["touch the red block", "tap it"]
+    states, mask = model._text_states(words)
+    lengths = [len(model.backbone.text.tokenizer(w)["input_ids"]) for w in words]
+    assert states.shape[1] == max(lengths) + 1 and mask.sum(1).tolist() == [n + 1 for n in lengths]
+    torch.testing.assert_close(states[:, -1], model.backbone.text(words))  # pooled, normalised
+
+    frames = torch.rand(2, 2, 1, 3, 64, 64)
+    img = model.window_tokens(model.backbone.window_features(frames))
+    n_img, state = img.shape[1], torch.zeros(2, 17)
+    for training, heard in ((True, [1, 1]), (False, [n + 1 for n in lengths])):
+        model.train(training)
+        _, memory_mask, _ = model.with_words(img, states, mask, state, None, {})
+        assert memory_mask[:, n_img:].sum(1).tolist() == heard  # training: the sentence token alone
+    with pytest.raises(ValueError, match="hide_words_prob=0.3 needs sentence_token=True"):
+        tiny_config(hide_words_prob=0.3)
+
+
 def test_fusion_starts_as_identity_learns_from_the_words_and_ignores_padding():
     torch.manual_seed(0)
     fusion = LanguageFusion("query+film+xattn", 16, 4)

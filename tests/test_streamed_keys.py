@@ -39,7 +39,11 @@ def _plain(**kw) -> NeonPolicy:
     return policy
 
 
-@pytest.mark.parametrize("extra", [{}, {"use_eef_state": True}], ids=["image+words", "with_eef_token"])
+@pytest.mark.parametrize(
+    "extra",
+    [{}, {"use_eef_state": True}, {"sentence_token": True}],
+    ids=["image+words", "with_eef_token", "with_sentence_token"],
+)
 def test_streamed_keys_give_the_chunks_of_the_whole_memory(extra):
     fast, plain = _policy(**extra), _plain(**extra)
     assert fast.model.keys_ahead

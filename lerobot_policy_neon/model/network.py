@@ -104,8 +104,17 @@ class NeonNetwork(nn.Module):
         if cached is None:
             if len(self._text_cache) >= 64:
                 self._text_cache.clear()
-            cached = self._text_cache[key] = self.backbone.embed_text(text)
+            cached = self._text_cache[key] = self.instruction_states(*self.backbone.embed_text(text))
         return cached
+
+    def instruction_states(self, states: Tensor, mask: Tensor) -> tuple[Tensor, Tensor]:
+        """CNN family: word-piece states (B, L, C_text) and mask, from the encoder or the cache, with
+        the sentence vector appended as token L when `config.sentence_token` (model/fusion.py)."""
+        if not (self.config.sentence_token and self.config.text_tokens):
+            return states, mask
+        m = mask[..., None].to(states.dtype)
+        sentence = torch.nn.functional.normalize((states * m).sum(1) / m.sum(1).clamp_min(1.0), dim=-1)
+        return torch.cat([states, sentence[:, None]], 1), torch.cat([mask, mask.new_ones(len(mask), 1)], 1)
 
     def from_backbone_parts(
         self, parts: tuple[Tensor, Tensor], state: Tensor, audio: Tensor | None, batch: dict
@@ -130,7 +139,12 @@ class NeonNetwork(nn.Module):
         serves several instructions (the contrast's wrong ones)."""
         txt = project_words(states.to(self.device).float(), self.token_proj)
         img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
-        fused = self._fused(img, img_mask, txt, txt_mask.to(self.device))
+        txt_mask = txt_mask.to(self.device)
+        if self.training and self.config.hide_words_prob > 0:  # the sentence token (last) stays
+            hidden = torch.rand(len(txt_mask), device=self.device) < self.config.hide_words_prob
+            txt_mask = txt_mask.clone()
+            txt_mask[hidden, :-1] = False
+        fused = self._fused(img, img_mask, txt, txt_mask)
         return self._with_the_rest(*fused, state, audio, batch)
 
     def _with_the_rest(
