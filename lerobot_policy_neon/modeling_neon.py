@@ -172,10 +172,8 @@ class NeonPolicy(PreTrainedPolicy):
         """What the head decodes from: memory tokens (B, N, d), their mask, and the conditioning
         (B, d). From the feature cache when the batch has no camera frames, else through the
         backbone; in training, instructions may be swapped for another phrasing (`_paraphrase`)."""
-        if self._from_cache_rows(batch) and self.model.separates_text:
-            return self._cnn_inputs(batch)[0]
         if self._from_cache_rows(batch):
-            return self._from_cache(batch)
+            return self._cnn_inputs(batch)[0] if self.model.separates_text else self._from_cache(batch)
         frames, state, text = self._inputs(batch, live=live)
         return self._from_frames(frames, state, self._paraphrase(text), batch)
 
@@ -215,7 +213,10 @@ class NeonPolicy(PreTrainedPolicy):
         else:
             self.model._ensure_backbone()
             feats = self.model.backbone.window_features(self._inputs(batch, live=False)[0])
-        img, audio = self.model.window_tokens(feats), self._audio(batch)
+        img, audio = (
+            self.model.window_tokens(feats),
+            self._audio(batch) if cached else self._live_audio(batch),
+        )
 
         def words(instructions: list[str]) -> tuple[Tensor, Tensor]:
             if cached:
@@ -228,12 +229,16 @@ class NeonPolicy(PreTrainedPolicy):
         return with_words(text), with_words
 
     def _from_frames(self, frames, state, text, batch) -> tuple[Tensor, Tensor, Tensor]:
+        return self.model.from_frames(frames, state, text, self._live_audio(batch), batch)
+
+    def _live_audio(self, batch: dict[str, Tensor]) -> Tensor | None:
+        """`_audio` for frames that arrive with their sound: absent audio is an error where required."""
         audio = self._audio(batch)
         if self.config.use_audio and audio is None and "audio" in self.config.required_modalities:
             raise KeyError(
                 f"observation is missing {OBS_AUDIO!r}, which this policy requires (required_modalities)"
             )
-        return self.model.from_frames(frames, state, text, audio, batch)
+        return audio
 
     # ----------------------------------------------------------------- inputs
     def _is_live(self, batch: dict[str, Tensor]) -> bool:

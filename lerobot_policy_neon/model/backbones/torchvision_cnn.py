@@ -152,9 +152,7 @@ class TorchvisionBackbone(Backbone):
         return feats.reshape(b, t, *feats.shape[1:])
 
     def encode_split(self, frames: Tensor, text: list[str]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        b, t = frames.shape[:2]
-        feats = self.encode_frames(frames.flatten(0, 1))
-        return self.assemble(feats.reshape(b, t, *feats.shape[1:]), *self.embed_text(text))
+        return self.assemble(self.window_features(frames), *self.embed_text(text))
 
     def encode(self, frames: Tensor, text: list[str], audio: Tensor | None = None) -> tuple[Tensor, Tensor]:
         img, img_mask, txt, txt_mask = self.encode_split(frames, text)
