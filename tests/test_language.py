@@ -47,7 +47,9 @@ def test_block_projection_equals_the_full_projection_and_rephrasing_equals_decod
     frames = torch.rand(2, 3, 1, 3, 64, 64)
     words = ["touch the red block", "tap the blue can now"]
     img, img_mask, txt, txt_mask = model.backbone.split(frames, words)
-    full = model._fused(model.token_proj(img), img_mask, model.token_proj(txt), txt_mask)
+    projected_txt = model.token_proj(txt)  # the plain computation: all 512 columns, then fusion
+    fused_img, _ = model.fusion(model.token_proj(img), projected_txt, txt_mask)
+    full = torch.cat([fused_img, projected_txt], 1), torch.cat([img_mask, txt_mask], 1)
     blocks = model.with_words(
         model.window_tokens(model.backbone.window_features(frames)),
         *model.backbone.embed_text(words),

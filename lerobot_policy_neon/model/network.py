@@ -16,7 +16,7 @@ from torch import Tensor, nn
 from ..configuration_neon import NeonConfig
 from .audio_encoder import WhisperAudioEncoder
 from .backbones import build_backbone, detect_family, has_pretrained_source
-from .backbones.cnn_layout import frame_columns, project_window, project_words
+from .backbones.cnn_layout import frame_columns, position_bias, project_window, project_words
 from .flow import FlowHead
 from .frame_memo import FrameFeatureMemo, frame_key
 from .fusion import LanguageFusion
@@ -144,8 +144,9 @@ class NeonNetwork(nn.Module):
             hidden = torch.rand(len(txt_mask), device=self.device) < self.config.hide_words_prob
             txt_mask = txt_mask.clone()
             txt_mask[hidden, :-1] = False
-        fused = self._fused(img, img_mask, txt, txt_mask)
-        return self._with_the_rest(*fused, state, audio, batch)
+        img, words = self.fusion(img, txt, txt_mask)  # language fusion, model/fusion.py
+        memory, mask = torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1)
+        return self._with_the_rest(memory, mask, words, state, audio, batch)
 
     def _with_the_rest(
         self,
@@ -197,7 +198,7 @@ class NeonNetwork(nn.Module):
         keys = [frame_key(f) for f in frames.reshape(-1, *frames.shape[3:])]
         kept = self.frame_memo.features(
             frames,
-            lambda f: self.backbone.project_frames(self.backbone.encode_frames(f).float(), linear),
+            lambda f: frame_columns(self.backbone.encode_frames(f).float(), linear),
             keys,
         )
         self.streamed_keys.keep_for(version)
@@ -211,9 +212,8 @@ class NeonNetwork(nn.Module):
         model/streamed_keys.py (what each instruction alone decides kept with it), the other tokens'
         (audio, modalities) projected as usual; else the memory tokens themselves."""
         if not self.keys_ahead:
-            states, mask = self._text_states(text)
-            fused = self._fused(*self.backbone.project_assembled(kept, states.float(), mask, self.token_proj))
-            return self._with_the_rest(*fused, state, audio, batch)
+            img = project_window(kept, self.token_proj, self.backbone.c_img)
+            return self.with_words(img, *self._text_states(text), state, audio, batch)
         b, t, v, n, d = kept.shape
         layers = [attn for attn, _ in self.head.xattn]
         parts = [
@@ -236,9 +236,9 @@ class NeonNetwork(nn.Module):
         linear, norm = self.token_proj
         states, txt_mask = self._text_states([text])
         real = txt_mask[0].to(linear.weight.device)
-        txt = self.backbone.project_text(states.float(), self.token_proj)[0][real]  # (L, d), no padding
+        txt = project_words(states.float(), self.token_proj)[0][real]  # (L, d), no padding
         film = [None if x is None else x[0] for x in self.fusion.from_words(txt[None], real[real][None])]
-        return words_part(txt, film, self.backbone.position_bias(*layout, linear), norm, layers)
+        return words_part(txt, film, position_bias(*layout, linear, self.backbone.c_img), norm, layers)
 
     def _weights_version(self) -> int:
         """Changes whenever the backbone or the projection (with `keys_ahead`, also the fusion or the
@@ -248,13 +248,6 @@ class NeonNetwork(nn.Module):
         params = [*self.backbone.parameters(), *self.token_proj.parameters()]
         params += [*self.fusion.parameters(), *self.head.parameters()] if self.keys_ahead else []
         return sum(p._version for p in params if not p.is_inference())
-
-    def _fused(
-        self, img: Tensor, img_mask: Tensor, txt: Tensor, txt_mask: Tensor
-    ) -> tuple[Tensor, Tensor, Tensor]:
-        """Projected image and word tokens -> language fusion (model/fusion.py), then side by side."""
-        img, words = self.fusion(img, txt, txt_mask)
-        return torch.cat([img, txt], dim=1), torch.cat([img_mask, txt_mask], dim=1), words
 
     def add_modalities(self, memory: Tensor, mask: Tensor, batch: dict) -> tuple[Tensor, Tensor]:
         """Append one token per enabled extra modality (its encoding or its absent embedding)."""

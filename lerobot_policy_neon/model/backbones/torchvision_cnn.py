@@ -16,15 +16,7 @@ import torchvision
 from torch import Tensor, nn
 
 from .base import Backbone
-from .cnn_layout import (
-    POS_DIM,
-    frame_columns,
-    position_bias,
-    position_code,
-    project_window,
-    project_words,
-    text_hidden,
-)
+from .cnn_layout import POS_DIM, position_code, text_hidden
 from .sentence_encoder import SentenceEncoder
 
 # arch -> (constructor, ImageNet weights enum name, channels, trunk extractor)
@@ -121,28 +113,6 @@ class TorchvisionBackbone(Backbone):
         txt_tokens = text_hidden(text_states.to(img.dtype), c_img)
         img_mask = torch.ones(img_tokens.shape[:2], dtype=torch.bool, device=img.device)
         return img_tokens, img_mask, txt_tokens, text_mask.to(img.device)
-
-    def project_frames(self, frame_feats: Tensor, linear: nn.Linear) -> Tensor:
-        """Per-frame features (..., n, C_img) times the image columns of `linear`'s weight: the part of
-        `linear` over `assemble`'s image tokens that depends on the frame alone (kept per frame)."""
-        return frame_columns(frame_feats, linear)
-
-    def position_bias(self, t: int, v: int, n: int, linear: nn.Linear) -> Tensor:
-        return position_bias(t, v, n, linear, self.c_img)
-
-    def project_text(self, text_states: Tensor, token_proj: nn.Sequential) -> Tensor:
-        return project_words(text_states, token_proj)
-
-    def project_assembled(
-        self, projected: Tensor, text_states: Tensor, text_mask: Tensor, token_proj: nn.Sequential
-    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """`token_proj` (Linear, RMSNorm) over `assemble`'s tokens, from per-frame `project_frames`
-        outputs (B, T, V, n, d): only the position columns, the bias and the norm are applied to the
-        image tokens here; the instruction tokens are projected from their own columns."""
-        img = project_window(projected, token_proj, self.c_img)
-        txt = project_words(text_states, token_proj)
-        img_mask = torch.ones(img.shape[:2], dtype=torch.bool, device=img.device)
-        return img, img_mask, txt, text_mask.to(img.device)
 
     def window_features(self, frames: Tensor) -> Tensor:
         """(B, T, V, C, H, W) frames -> per-frame CNN features (B, T, V, n, C_img), without a graph."""
