@@ -36,6 +36,7 @@ PROMISED = {
     "large_wholebody",
     "cpu_demo",
     "cpu_narrow",
+    "cpu_language",
     "g1_omnimodal",
 }
 
