@@ -213,10 +213,8 @@ class NeonPolicy(PreTrainedPolicy):
         else:
             self.model._ensure_backbone()
             feats = self.model.backbone.window_features(self._inputs(batch, live=False)[0])
-        img, audio = (
-            self.model.window_tokens(feats),
-            self._audio(batch) if cached else self._live_audio(batch),
-        )
+        img = self.model.window_tokens(feats)
+        audio = self._audio(batch) if cached else self._live_audio(batch)
 
         def words(instructions: list[str]) -> tuple[Tensor, Tensor]:
             if cached:
