@@ -1,6 +1,7 @@
 """DreamGen-style synthetic data on the task suite, labelled from video alone.
 
     python benchmarks/synthetic_gain.py [--seen-task reach_point] [--new-task push_to_disc]
+                                        [--preset configs/cpu_demo.json] [--steps <the preset's>]
     python benchmarks/synthetic_gain.py --quick     # tiny budget: checks the pipeline end to end
 
 Data (`neon synth generate`): K seed expert demos of each seed task (the seen task among them) in
@@ -13,8 +14,8 @@ oracle lines and the label-error figures.
 
 An inverse dynamics model trained on the K seed demos only labels them from frames alone (it also
 estimates the states the policy will be trained on); the physics filter replays the labels in each
-episode's scene and keeps those that pass. Neon (CPU preset, from the feature cache, the same steps
-per line) is trained on each line's data and rolled out on seeds no dataset used:
+episode's scene and keeps those that pass. Neon (the preset's decoder recipe, from the feature cache,
+the same steps per line) is trained on each line's data and rolled out on seeds no dataset used:
 
 - video_only (the seen task, held-out variations): seed only; + the video-labelled synthetic; + the
   same episodes labelled with their recorded states (upper line); + their true actions (oracle).
@@ -53,8 +54,9 @@ from lerobot_policy_neon.synth.validate import NothingAccepted, validate  # noqa
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIATIONS = yaml.safe_load((ROOT / "configs" / "synth" / "push_varied.yaml").read_text())["variations"]
-PRESET = json.loads((ROOT / "configs" / "cpu_demo.json").read_text())["policy"]
-RECIPE = ("n_obs_frames", "drop_n_last_frames", "language_contrast", "scheduler_warmup_steps")
+PRESET = ROOT / "configs" / "cpu_demo.json"
+# what the feature cache fixes (or the script sets), so not taken from the preset's policy
+NOT_RECIPE = ("type", "backbone", "text_encoder", "image_size", "device", "push_to_hub", "control_mode")
 BASELINES = ("expert", "blind", "still")
 
 
@@ -143,7 +145,8 @@ def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbo
                 tmp,
             ),
         )
-        recipe = {k: PRESET[k] for k in RECIPE} | {"scheduler_decay_steps": args.steps}
+        recipe = {k: v for k, v in args.policy.items() if k not in NOT_RECIPE}
+        recipe["scheduler_decay_steps"] = args.steps
         trained = train_from_cache(cache, args.steps, args.batch, seed=seed, **recipe)
         info = json.loads((data / "meta" / "info.json").read_text())
         return {
@@ -151,6 +154,9 @@ def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbo
             "train_frames": info["total_frames"],
             "train_s": round(trained.train_s, 1),
             "seed": seed,
+            "steps": args.steps,
+            "batch": args.batch,
+            "recipe": recipe,
             **{
                 label: _rollouts(task, var, seeds, policy=trained, image_size=args.image_size)
                 for label, (task, var, seeds) in evals.items()
@@ -158,7 +164,8 @@ def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbo
         }
 
     (work / "results").mkdir(exist_ok=True)
-    return _json_once(work / "results" / f"{name}_steps{args.steps}_seed{seed}.json", compute)
+    preset = "" if args.preset.resolve() == PRESET else f"_{args.preset.stem}"
+    return _json_once(work / "results" / f"{name}_steps{args.steps}{preset}_seed{seed}.json", compute)
 
 
 def _filter(work: Path, name: str) -> dict:
@@ -198,8 +205,14 @@ def main() -> None:
     ap.add_argument("--seed-demos", type=int, default=40, help="per seed task")
     ap.add_argument("--idm-image-size", type=int, default=224)
     ap.add_argument("--generated", type=int, default=100, help="episodes per synthetic set")
-    ap.add_argument("--steps", type=int, default=1000)
-    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument(
+        "--preset",
+        type=Path,
+        default=PRESET,
+        help="a lerobot-train config: its policy's decoder recipe and steps",
+    )
+    ap.add_argument("--steps", type=int, help="training steps per line (default: the preset's)")
+    ap.add_argument("--batch", type=int, help="batch size (default: the preset's)")
     ap.add_argument("--idm-steps", type=int, default=2000)
     ap.add_argument("--gap", type=int, default=4)
     ap.add_argument("--eval-episodes", type=int, default=50)
@@ -218,7 +231,10 @@ def main() -> None:
     ap.add_argument("--fresh", action="store_true", help="delete --work first")
     ap.add_argument("--work", default="outputs/synthetic_gain")
     args = ap.parse_args()
-    backbone = _quick(args) if args.quick else PRESET["backbone"]
+    preset = json.loads(args.preset.read_text())
+    args.policy, args.steps = preset["policy"], args.steps or preset["steps"]
+    args.batch = args.batch or preset["batch_size"]
+    backbone = _quick(args) if args.quick else args.policy["backbone"]
     work = Path(args.work)
     if args.fresh:
         shutil.rmtree(work, ignore_errors=True)

@@ -1,6 +1,6 @@
 """`benchmarks/synthetic_gain.py --quick`: seed demos, two synthetic video sets (the seen task in
 new variations, a task no seed demo shows), the IDM labelling them from frames alone, the physics
-filter, every line trained and rolled out beside the expert, blind and still baselines; a rerun
+filter, every line trained with the preset's decoder recipe and rolled out beside the expert, blind and still baselines; a rerun
 resumes from its stages instead of recomputing."""
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
     cmd = [sys.executable, str(ROOT / "benchmarks" / "synthetic_gain.py"), "--quick", "--train-all"]
+    cmd += ["--preset", str(ROOT / "configs" / "cpu_language.json")]
     cmd += ["--work", str(tmp_path)]
     report = json.loads(run_process(cmd, timeout=600).stdout.strip().splitlines()[-1])
 
@@ -41,6 +42,13 @@ def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
     assert not json.loads((tmp_path / "seen_states_labels.json").read_text())["state_mae_by_group"]
 
     results = sorted((tmp_path / "results").glob("*.json"))
+    lines = [json.loads(p.read_text()) for p in results if not p.name.startswith("baselines_")]
+    assert len(lines) == 7 and all(
+        p.name.endswith("_cpu_language_seed0.json") for p in results if "steps" in p.name
+    )
+    for line in lines:  # every policy line is trained with the preset's decoder recipe, at --quick's steps
+        assert line["recipe"]["hidden_dim"] == 256 and line["recipe"]["hide_words_prob"] == 0.3
+        assert line["recipe"]["scheduler_decay_steps"] == line["steps"] == 5
     stamps = {p: p.stat().st_mtime_ns for p in results}
     again = run_process(cmd, timeout=600).stdout.strip().splitlines()[-1]
     assert json.loads(again) == report
