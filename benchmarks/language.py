@@ -3,6 +3,7 @@
     python benchmarks/language.py [--suites g1_object g1_goal g1_long] [--episodes 100] [--steps 2000]
                                   [--eval-episodes 50] [--fusion query+film] [--out outputs/language]
                                   [--preset configs/cpu_demo.json] [--train-seeds 1000 [1001 ...]]
+                                  [--settle-steps 3]
     python benchmarks/language.py --quick   # tiny twins (CNN and video-language families): the path only
 
 Per suite: one multi-task dataset of scripted-expert episodes (`neon sim record --every-instruction`:
@@ -77,12 +78,18 @@ def _policy_args(backbone: str, quick: bool, fusion: str, preset: Path) -> list[
 
 def run_name(suite: str, backbone: str, args, seed: int) -> str:
     """One run's name, shared by its report and its checkpoint: suite, backbone, fusion, steps, and
-    the preset and seed where they are not the defaults."""
+    the preset, the recording's settle steps and the seed where they are not the defaults."""
     return (
         f"{suite}_{backbone.replace(':', '_')}_{args.fusion}_steps{args.steps}"
         + ("" if args.preset == PRESET else f"_{args.preset.stem}")
+        + settled(args)
         + ("" if seed == TRAIN_SEED else f"_seed{seed}")
     )
+
+
+def settled(args) -> str:
+    """The name suffix of a recording made with other than the recorder's settle steps."""
+    return "" if args.settle_steps is None else f"_settle{args.settle_steps}"
 
 
 def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float]:
@@ -91,9 +98,9 @@ def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float
     from lerobot_policy_neon.sim.record import record_suite
 
     image = 64 if args.quick else args.policy["image_size"]
-    tag = f"{suite}_{backbone.replace(':', '_')}"
+    tag = f"{suite}{settled(args)}_{backbone.replace(':', '_')}"
     data, cache, train = (
-        args.out / f"data_{suite}_{image}",
+        args.out / f"data_{suite}_{image}{settled(args)}",
         args.out / f"cache_{tag}",
         args.out / f"train_{run_name(suite, backbone, args, seed)}",
     )
@@ -102,8 +109,9 @@ def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float
     if data.is_dir() and not kept_recording_is_current(data, stamp):
         print(f"{data}: recorded with other sim code or settings; recording it again, rebuilding its cache")
         shutil.rmtree(data)
-        for built in args.out.glob(f"cache_{suite}_*"):  # every family's cache of it
-            shutil.rmtree(built)
+        for built in args.out.glob(f"cache_{suite}{settled(args)}_*"):  # every family's cache of it
+            if settled(args) or not built.name.startswith(f"cache_{suite}_settle"):  # not another recording's
+                shutil.rmtree(built)
     if not (data / "meta" / "info.json").is_file():
         record_suite(
             suite,
@@ -113,6 +121,7 @@ def train_suite(suite: str, backbone: str, args, seed: int) -> tuple[Path, float
             seed=TRAIN_SEED,
             repo_id=repo,
             every_instruction=True,
+            settle_steps=args.settle_steps,
         )
         (data / "recorded_with.json").write_text(json.dumps(stamp))
     cache_s = 0.0  # the cache's build time counts, also when a kept cache is reused
@@ -194,6 +203,12 @@ def main() -> int:
         nargs="+",
         default=[TRAIN_SEED],
         help="lerobot-train's seeds, one policy each (the recording keeps its own, 1000): a figure's spread",
+    )
+    ap.add_argument(
+        "--settle-steps",
+        type=int,
+        help="steps recorded after each success, the expert holding still (default: the recorder's, 3): "
+        "states after a success condition is met become training inputs",
     )
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()

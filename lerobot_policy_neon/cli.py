@@ -96,6 +96,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="record each scene once per thing its instruction could name (only the words differ)",
     )
+    rec.add_argument(
+        "--settle-steps",
+        type=int,
+        default=None,
+        help="steps recorded after each success, the expert holding still (default 3)",
+    )
     soup = sub.add_parser("soup", help="combine datasets of several robots into one G1-layout dataset")
     soup_sub = soup.add_subparsers(dest="soup_command", required=True)
     sb = soup_sub.add_parser("build", help="build the dataset a recipe describes (see soup/recipe.py)")
@@ -281,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
             workers=args.workers,
             repo_id=args.repo_id,
             every_instruction=args.every_instruction,
+            settle_steps=args.settle_steps,
         )
         print(json.dumps(r, indent=2))
         return 0

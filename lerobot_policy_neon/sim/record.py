@@ -90,12 +90,14 @@ def record_suite(
     repo_id: str | None = None,
     progress: bool = True,
     every_instruction: bool = False,
+    settle_steps: int | None = None,
 ) -> dict:
     """One multi-task LeRobot dataset with `episodes_per_task` expert episodes of every task of
     `suite` (a suite name, g1_all, or one task); instructions in the tasks' training phrasings,
     `meta/provenance.jsonl` says per episode which task, seed, phrasing and meaning. An interrupted
     run resumes with the parts it has. `every_instruction`: each scene once per thing its instruction
-    could name (the episodes of a scene then differ only in the words)."""
+    could name (the episodes of a scene then differ only in the words). `settle_steps`: steps recorded
+    after each success, the expert holding its last targets (default: the generator's, 3)."""
     from ..synth.generate import generate
     from ..synth.spec import SynthSpec, TaskSpec
     from .suites import suite_tasks
@@ -108,6 +110,7 @@ def record_suite(
         fps=fps,
         image_size=image_size,
         every_instruction=every_instruction,
+        **({} if settle_steps is None else {"settle_steps": settle_steps}),
     )
     return generate(
         spec, out, workers=workers, progress=progress, repo_id=repo_id or f"neon/{suite.replace(',', '_')}"
