@@ -103,3 +103,24 @@ def test_recorded_frames_are_the_renders_eval_sees(suite_data):
         decoded = ds[first]["observation.images.ego_view"].permute(1, 2, 0).numpy()
         assert np.abs(decoded - raw).max() <= 3 / 255, f"episode {ep}: decoded frame is not the render"
     env.close()
+
+
+def test_settle_steps_record_the_expert_holding_still_after_success(tmp_path):
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    def record(settle: int):
+        out = tmp_path / f"settle{settle}"
+        args = ["sim", "record", "--suite", "touch_object", "--episodes", "2", "--out", str(out)]
+        assert neon([*args, "--image-size", "32", "--settle-steps", str(settle)]) == 0
+        return LeRobotDataset("neon/touch_object", root=out, video_backend="pyav")
+
+    plain, settled = record(0), record(6)
+    lengths = [[int(n) for n in ds.meta.episodes["length"]] for ds in (plain, settled)]
+    assert [b - a for a, b in zip(*lengths, strict=True)] == [6, 6]  # the same scenes, 6 steps longer
+    actions = np.stack([np.asarray(a) for a in settled.hf_dataset["action"]])
+    end = lengths[1][0]  # the first episode's settled steps repeat the targets of its last real step
+    assert np.allclose(actions[end - 7 : end], actions[end - 7])
+    assert np.allclose(
+        actions[: end - 6], np.stack([np.asarray(a) for a in plain.hf_dataset["action"]])[: end - 6]
+    )
