@@ -156,7 +156,7 @@ def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbo
             "seed": seed,
             "steps": args.steps,
             "batch": args.batch,
-            "recipe": recipe,
+            "recipe": {k: getattr(trained.policy.config, k) for k in recipe},  # as the policy was built
             **{
                 label: _rollouts(task, var, seeds, policy=trained, image_size=args.image_size)
                 for label, (task, var, seeds) in evals.items()

@@ -46,7 +46,7 @@ def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
     assert len(lines) == 7 and all(
         p.name.endswith("_cpu_language_seed0.json") for p in results if "steps" in p.name
     )
-    for line in lines:  # every policy line is trained with the preset's decoder recipe, at --quick's steps
+    for line in lines:  # every policy line's config carries the preset's decoder recipe, at --quick's steps
         assert line["recipe"]["hidden_dim"] == 256 and line["recipe"]["hide_words_prob"] == 0.3
         assert line["recipe"]["scheduler_decay_steps"] == line["steps"] == 5
     stamps = {p: p.stat().st_mtime_ns for p in results}
