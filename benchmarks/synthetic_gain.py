@@ -1,29 +1,30 @@
 """DreamGen-style synthetic data on the task suite, labelled from video alone.
 
-    python benchmarks/synthetic_gain.py [--seen-task reach_point] [--new-task push_to_disc]
-                                        [--preset configs/cpu_demo.json] [--steps <the preset's>]
+    python benchmarks/synthetic_gain.py [--seen-task push_object] [--new-task touch_object]
+                                        [--preset configs/cpu_language.json] [--steps <the preset's>]
     python benchmarks/synthetic_gain.py --quick     # tiny budget: checks the pipeline end to end
 
 Data (`neon synth generate`): K seed expert demos of each seed task (the seen task among them) in
-the default scene; M episodes of
-the seen task rendered in new variations (table colours, light, camera tilt, object colours,
-workspace shift, distractors); M episodes of the new task, which no seed demo shows, in the default
-scene (standing in for a world model's dreams of a new verb in a seen scene). The M-episode sets
-are treated as videos: their states and actions are withheld from everything below except the
-oracle lines and the label-error figures.
+the default scene; M episodes of the seen task rendered in new variations (table colours, light,
+camera tilt, object colours, workspace shift, distractors); M episodes of the new task, which no seed
+demo shows, in the default scene (standing in for a world model's dreams of a new verb in a seen
+scene: by default "touch the named object", in the object scene the `push_object` demos show). The
+M-episode sets are treated as videos: their states and actions are withheld from everything below
+except the oracle lines and the label-error figures.
 
 An inverse dynamics model trained on the K seed demos only labels them from frames alone (it also
 estimates the states the policy will be trained on); the physics filter replays the labels in each
 episode's scene and keeps those that pass. Neon (the preset's decoder recipe, from the feature cache,
 the same steps per line) is trained on each line's data and rolled out on seeds no dataset used:
 
+- new_behaviour (the new task, default scenes): seed only (never saw the task); + the video-labelled
+  synthetic of the new task (every `--train-seeds`); + the same labels without the physics filter;
+  + its true actions (oracle).
 - video_only (the seen task, held-out variations): seed only; + the video-labelled synthetic; + the
   same episodes labelled with their recorded states (upper line); + their true actions (oracle).
-- new_behaviour (the new task, default scenes): seed only (never saw the task); + the
-  video-labelled synthetic of the new task (every `--train-seeds`); + the same labels without the
-  physics filter; + its true actions (oracle).
 
-Every line stands beside the scripted expert, the blind expert and holding still on the same seeds.
+Every line stands beside the scripted expert, the blind and language-blind experts, holding still and
+chance on the same seeds.
 Stages are kept under --work, so a rerun resumes (--fresh starts over). Last line: one JSON object.
 """
 
@@ -45,7 +46,7 @@ from lerobot_policy_neon.data.feature_cache import build_feature_cache  # noqa: 
 from lerobot_policy_neon.evaluation.chunked_rollout import rollout_episode  # noqa: E402
 from lerobot_policy_neon.evaluation.heldout import train_from_cache  # noqa: E402
 from lerobot_policy_neon.evaluation.intervals import wilson  # noqa: E402
-from lerobot_policy_neon.evaluation.suite_baselines import make_actor  # noqa: E402
+from lerobot_policy_neon.evaluation.suite_baselines import chance_level, make_actor  # noqa: E402
 from lerobot_policy_neon.sim.env import NeonG1Env  # noqa: E402
 from lerobot_policy_neon.sim.rollout import run_episode  # noqa: E402
 from lerobot_policy_neon.synth.generate import generate  # noqa: E402
@@ -54,10 +55,10 @@ from lerobot_policy_neon.synth.validate import NothingAccepted, validate  # noqa
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIATIONS = yaml.safe_load((ROOT / "configs" / "synth" / "push_varied.yaml").read_text())["variations"]
-PRESET = ROOT / "configs" / "cpu_demo.json"
+PRESET = ROOT / "configs" / "cpu_language.json"
 # what the feature cache fixes (or the script sets), so not taken from the preset's policy
 NOT_RECIPE = ("type", "backbone", "text_encoder", "image_size", "device", "push_to_hub", "control_mode")
-BASELINES = ("expert", "blind", "still")
+BASELINES = ("expert", "blind", "language_blind", "still")
 
 
 def _once(out: Path, make) -> Path:
@@ -164,8 +165,9 @@ def _train_and_eval(name: str, data: Path, evals: dict, work: Path, args, backbo
         }
 
     (work / "results").mkdir(exist_ok=True)
-    preset = "" if args.preset.resolve() == PRESET else f"_{args.preset.stem}"
-    return _json_once(work / "results" / f"{name}_steps{args.steps}{preset}_seed{seed}.json", compute)
+    return _json_once(
+        work / "results" / f"{name}_steps{args.steps}_{args.preset.stem}_seed{seed}.json", compute
+    )
 
 
 def _filter(work: Path, name: str) -> dict:
@@ -194,12 +196,12 @@ def _quick(args) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seen-task", default="reach_point")
-    ap.add_argument("--new-task", default="push_to_disc")
+    ap.add_argument("--seen-task", default="push_object")
+    ap.add_argument("--new-task", default="touch_object", help="a task no seed demo shows")
     ap.add_argument(
         "--seed-tasks",
         nargs="+",
-        default=["reach_point", "touch_object", "push_object", "table_goal"],
+        default=["reach_point", "push_object", "table_goal"],
         help="the tasks the seed demos show (the IDM learns from these only)",
     )
     ap.add_argument("--seed-demos", type=int, default=40, help="per seed task")
@@ -286,9 +288,13 @@ def main() -> None:
     unfiltered = _merge([seed_ds, work / "new_video_labelled"], work / "mix_new_video_unfiltered")
     # true actions must beat no data at all for a synthetic line to be able to say yes or no
     can_tell = new_oracle["new"]["ci95"][0] > seed_only["new"]["ci95"][1] or args.train_all
+    synthetic_runs = [  # the headline line, every training seed, before the other lines
+        train("new_video", new_mix, {"new": new_eval}, seed)["new"]
+        for seed in (args.train_seeds if can_tell else args.train_seeds[:1])
+    ]
     new_behaviour = {
         "seed_only": seed_only["new"],
-        "synthetic": train("new_video", new_mix, {"new": new_eval}, args.train_seeds[0])["new"],
+        "synthetic": synthetic_runs[0],
         "synthetic_unfiltered": train("new_video_unfiltered", unfiltered, {"new": new_eval})["new"]
         if can_tell
         else None,
@@ -310,11 +316,6 @@ def main() -> None:
             "seen_oracle", _merge([seed_ds, seen_videos], work / "mix_seen_oracle"), {"seen": seen_eval}
         )["seen"],
     }
-    more_seeds = [  # last, so that every line above is measured first
-        train("new_video", new_mix, {"new": new_eval}, seed)["new"]
-        for seed in (args.train_seeds[1:] if can_tell else [])
-    ]
-    synthetic_runs = [new_behaviour["synthetic"], *more_seeds]
     baselines = {
         which: _json_once(
             work / "results" / f"baselines_{which}.json",
@@ -352,19 +353,23 @@ def _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_ru
             f"| {name} | {labels[name]['action_mae_by_group']} | {labels[name]['state_mae_by_group'] or '-'} "
             f"| {rep['accepted']}/{rep['episodes']} | {rep['reasons']} |"
         )
-    for title, lines, base in (
-        (f"video_only: {args.seen_task}, held-out variations", video_only, baselines["seen"]),
-        (
-            f"new_behaviour: {args.new_task} (no seed demo), default scenes",
-            new_behaviour,
-            baselines["new"],
-        ),
+    chance = {"seen": chance_level(args.seen_task), "new": chance_level(args.new_task)}
+    for title, lines, which in (
+        (f"video_only: {args.seen_task}, held-out variations", video_only, "seen"),
+        (f"new_behaviour: {args.new_task} (no seed demo), default scenes", new_behaviour, "new"),
     ):
         print(f"\n{title}, {n} episodes per line (95% Wilson)")
-        for name, r in {**lines, **{f"baseline: {k}": v for k, v in base.items()}}.items():
+        for name, r in {**lines, **{f"baseline: {k}": v for k, v in baselines[which].items()}}.items():
             print(f"  {name:28s} {_pct(r)}")
+        if chance[which] is not None:
+            print(f"  {'chance (1 / what it names)':28s} {chance[which]:4.0%}")
+    wins, episodes = sum(r["wins"] for r in synthetic_runs), sum(r["episodes"] for r in synthetic_runs)
+    pooled = {"success": wins / episodes, "ci95": [round(x, 3) for x in wilson(wins, episodes)]}
     if len(synthetic_runs) > 1:
-        print(f"  new_behaviour synthetic per train seed: {[f'{r["success"]:.0%}' for r in synthetic_runs]}")
+        print(
+            f"  new_behaviour synthetic per train seed: {[f'{r["success"]:.0%}' for r in synthetic_runs]}, "
+            f"pooled {_pct(pooled)}"
+        )
     oracle, syn, seed = (new_behaviour[k]["success"] for k in ("oracle", "synthetic", "seed_only"))
     print(
         json.dumps(
@@ -374,6 +379,7 @@ def _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_ru
                     "task": args.new_task,
                     **{k: v and v["success"] for k, v in new_behaviour.items()},
                     "synthetic_per_seed": [r["success"] for r in synthetic_runs],
+                    "synthetic_pooled": pooled,
                     "synthetic_over_seed_only_points": round(100 * (syn - seed), 1),
                     "synthetic_of_oracle": round(syn / oracle, 3) if oracle else None,
                     "oracle_clears_seed_only": new_behaviour["oracle"]["ci95"][0]
@@ -384,6 +390,7 @@ def _report(args, idm, labels, filtered, video_only, new_behaviour, synthetic_ru
                 "idm_mae_rad_seen_states": labels["seen_states"]["action_mae_by_group"],
                 "filter_yield": {k: round(v["yield"], 3) for k, v in filtered.items()},
                 "baselines": {w: {k: v["success"] for k, v in b.items()} for w, b in baselines.items()},
+                "chance": chance,
                 "eval_episodes": n,
             }
         )

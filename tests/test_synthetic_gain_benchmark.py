@@ -24,14 +24,18 @@ def test_synthetic_gain_quick_runs_every_line_and_resumes(tmp_path):
 
     assert set(report["video_only"]) == {"seed_only", "synthetic", "synthetic_with_states", "oracle"}
     new = report["new_behaviour"]
-    assert new["task"] == "push_to_disc" and {
+    assert new["task"] == "touch_object" and {
         "seed_only",
         "synthetic",
         "synthetic_unfiltered",
         "oracle",
     } <= set(new)
-    for which in ("seen", "new"):  # the rollout envs are the real tasks: the expert passes, the others not
-        assert report["baselines"][which] == {"expert": 1.0, "blind": 0.0, "still": 0.0}
+    for which in ("seen", "new"):  # the rollout envs are the real tasks: the expert passes, holding still not
+        base = report["baselines"][which]
+        assert set(base) == {"expert", "blind", "language_blind", "still"}
+        assert base["expert"] == 1.0 and base["still"] == 0.0
+    assert report["chance"] == {"seen": 0.25, "new": 0.25}  # push_object, touch_object: one of four named
+    assert new["synthetic_pooled"]["success"] == new["synthetic"]  # --quick trains one seed
     for name in ("seen_video", "seen_states", "new_video"):
         filt = json.loads((tmp_path / f"{name}_filter.json").read_text())
         assert filt["accepted"] + sum(filt["reasons"].values()) == filt["episodes"] == 3
