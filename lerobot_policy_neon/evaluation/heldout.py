@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+from lerobot.datasets import EpisodeAwareSampler
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from tqdm import tqdm
 
@@ -33,9 +34,9 @@ class Trained:
 def train_from_cache(
     cache: Path, steps: int, batch: int, holdout: float = 0.0, seed: int = 0, **overrides
 ) -> Trained:
-    """Neon's recipe (AdamW, clipping, warmup + cosine) on the cache's dataset, in process.
-    `holdout` keeps that fraction of the episodes (the last ones) out of training; `seed` sets the
-    initialisation and the batch order."""
+    """Neon's recipe (AdamW, clipping, warmup + cosine) on the cache's dataset, in process, sampled
+    as lerobot-train samples (`training_sampler`). `holdout` keeps that fraction of the episodes (the
+    last ones) out of training; `seed` sets the initialisation and the batch order."""
     ident = FeatureCache(cache).identity
     meta = LeRobotDataset(ident["dataset"]["repo_id"], root=cache / "dataset").meta
     cfg = NeonConfig(
@@ -66,7 +67,9 @@ def train_from_cache(
     pre, post = make_neon_pre_post_processors(cfg, meta.stats)
     opt = cfg.get_optimizer_preset().build(policy.get_optim_params())
     sched = cfg.get_scheduler_preset().build(opt, steps)
-    loader = torch.utils.data.DataLoader(train, batch_size=batch, shuffle=True, drop_last=True)
+    loader = torch.utils.data.DataLoader(
+        train, batch_size=batch, sampler=training_sampler(train, cfg.drop_n_last_frames, seed), drop_last=True
+    )
     it, t0 = iter(loader), time.perf_counter()
     policy.train()
     for _ in tqdm(range(steps), desc=f"train {cfg.head_type}", leave=False):
@@ -85,6 +88,21 @@ def train_from_cache(
     policy.eval()
     heldout = subset(list(range(split, n_eps))) if split < n_eps else None
     return Trained(policy, pre, post, train_s, train, heldout)
+
+
+def training_sampler(dataset: LeRobotDataset, drop_n_last_frames: int, seed: int) -> EpisodeAwareSampler:
+    """lerobot-train's sampler, built as it builds it: shuffled, and no frame among the last
+    `drop_n_last_frames` of an episode is drawn (the policy config's, already fitted to the
+    shortest episode when the policy was made)."""
+    return EpisodeAwareSampler(
+        dataset.meta.episodes["dataset_from_index"],
+        dataset.meta.episodes["dataset_to_index"],
+        episode_indices_to_use=dataset.episodes,
+        drop_n_last_frames=drop_n_last_frames,
+        shuffle=True,
+        seed=seed,
+        absolute_to_relative_idx=dataset.absolute_to_relative_idx,
+    )
 
 
 @torch.no_grad()
